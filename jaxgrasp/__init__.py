@@ -1,0 +1,48 @@
+"""jaxgrasp: differentiable robot kinematics and grasping research in JAX.
+
+The top level re-exports the public API. ``jaxgrasp.sim`` (MuJoCo / MJX) is imported lazily on first
+use, so a user who only wants FK/IK never loads MuJoCo or OpenCV.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from jaxgrasp import robots
+from jaxgrasp.kinematics import (
+    DHChain,
+    IKResult,
+    dh_chain,
+    fk,
+    fk_and_jacobian,
+    ik,
+    jacobian,
+    link_frames,
+    se3,
+)
+
+__version__ = "0.1.0"
+
+_LAZY = ("sim", "bench")
+
+__all__ = [
+    "DHChain",
+    "IKResult",
+    "__version__",
+    "bench",
+    "dh_chain",
+    "fk",
+    "fk_and_jacobian",
+    "ik",
+    "jacobian",
+    "link_frames",
+    "robots",
+    "se3",
+    "sim",
+]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return importlib.import_module(f"jaxgrasp.{name}")
+    raise AttributeError(f"module 'jaxgrasp' has no attribute {name!r}")

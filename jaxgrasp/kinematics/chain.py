@@ -1,0 +1,178 @@
+"""Denavit-Hartenberg chain: an immutable pytree of DH parameters, joint limits and a tool.
+
+Standard DH (the default) composes, for joint i,
+
+    A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i),      theta_i = sign_i * q_i + offset_i,
+
+and modified (Craig) DH composes A_i = Rx(alpha_i) Tx(a_i) Rz(theta_i) Tz(d_i), where in the
+modified convention ``a_i`` and ``alpha_i`` are the parameters of the link *before* joint i
+(Craig's a_{i-1}, alpha_{i-1}). The TCP is ``T_base_flange @ tool``.
+
+All numeric fields are pytree leaves (so a chain can be passed through ``jit`` and differentiated
+with respect to its DH parameters, e.g. for calibration); the convention and the name are static
+metadata. Lengths in metres, angles in radians.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from jaxtyping import Array, Float
+
+CONVENTIONS = ("standard", "modified")
+
+
+@struct.dataclass
+class DHChain:
+    """A serial chain of revolute joints in Denavit-Hartenberg form.
+
+    Attributes:
+      d, a, alpha, offset: (n,) DH parameters [m, m, rad, rad].
+      sign: (n,) +1 or -1; theta_i = sign_i * q_i + offset_i (lets q follow a vendor's or URDF's
+        joint direction).
+      lower, upper: (n,) joint limits on q [rad].
+      tool: (4, 4) T_flange_tcp, the fixed transform from the last DH frame to the TCP.
+      convention: "standard" or "modified" (static).
+      name: a label for reports (static).
+    """
+
+    d: Float[Array, "n"]
+    a: Float[Array, "n"]
+    alpha: Float[Array, "n"]
+    offset: Float[Array, "n"]
+    sign: Float[Array, "n"]
+    lower: Float[Array, "n"]
+    upper: Float[Array, "n"]
+    tool: Float[Array, "4 4"]
+    convention: str = struct.field(pytree_node=False, default="standard")
+    name: str = struct.field(pytree_node=False, default="custom")
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.d.shape[-1])
+
+    @property
+    def dtype(self):
+        return self.d.dtype
+
+    def flange(self) -> DHChain:
+        """The same chain with the tool removed (TCP = flange)."""
+        return self.replace(tool=jnp.eye(4, dtype=self.dtype), name=self.name + "_flange")
+
+    def with_tool(self, tool: Float[Array, "4 4"]) -> DHChain:
+        """The same chain with another T_flange_tcp (validated)."""
+        return self.replace(tool=jnp.asarray(_check_tool(tool), self.dtype))
+
+
+def _float_dtype():
+    # float32 by default, float64 when the user enabled jax_enable_x64.
+    return jnp.result_type(float)
+
+
+def _as_vector(x, name: str, n: int | None) -> np.ndarray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D sequence of length n, got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name} must have length n={n} (the length of d), got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _check_tool(tool) -> np.ndarray:
+    T = np.asarray(tool, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"tool must be a (4, 4) homogeneous transform T_flange_tcp, got {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError("tool must be finite")
+    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"tool's last row must be [0, 0, 0, 1], got {T[3].tolist()}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ValueError("tool's rotation block must be a proper rotation (orthonormal, det +1)")
+    return T
+
+
+def dh_chain(
+    *,
+    d: Sequence[float],
+    a: Sequence[float],
+    alpha: Sequence[float],
+    offset: Sequence[float] | None = None,
+    sign: Sequence[float] | None = None,
+    lower: Sequence[float] | None = None,
+    upper: Sequence[float] | None = None,
+    tool=None,
+    convention: str = "standard",
+    name: str = "custom",
+) -> DHChain:
+    """Build and validate a DH chain (metres and radians).
+
+    Args:
+      d, a, alpha: (n,) DH parameters.
+      offset: (n,) joint offsets [rad]; default 0.
+      sign: (n,) joint directions (+1 / -1); default +1.
+      lower, upper: (n,) joint limits on q [rad]; default -2 pi / +2 pi (no effective limit for a
+        revolute joint, but finite, so that IK seeds and normalisations are defined).
+      tool: (4, 4) T_flange_tcp; default identity.
+      convention: "standard" (A = Rz Tz Tx Rx) or "modified" (Craig: A = Rx Tx Rz Tz).
+      name: label used in reports.
+
+    Raises:
+      ValueError: naming the argument, for wrong lengths, non-finite values, signs other than
+        +-1, lower > upper, a tool that is not a rigid transform, or an unknown convention.
+    """
+    if convention not in CONVENTIONS:
+        raise ValueError(f"convention must be one of {CONVENTIONS}, got {convention!r}")
+    d_ = _as_vector(d, "d", None)
+    n = d_.shape[0]
+    if n < 1:
+        raise ValueError("d must have at least one joint")
+    a_ = _as_vector(a, "a", n)
+    alpha_ = _as_vector(alpha, "alpha", n)
+    offset_ = _as_vector(np.zeros(n) if offset is None else offset, "offset", n)
+    sign_ = _as_vector(np.ones(n) if sign is None else sign, "sign", n)
+    if not np.all(np.isin(sign_, (-1.0, 1.0))):
+        raise ValueError(f"sign must hold only +1 or -1, got {sign_.tolist()}")
+    lower_ = _as_vector(np.full(n, -2 * np.pi) if lower is None else lower, "lower", n)
+    upper_ = _as_vector(np.full(n, 2 * np.pi) if upper is None else upper, "upper", n)
+    bad = np.nonzero(lower_ > upper_)[0]
+    if bad.size:
+        raise ValueError(
+            f"lower must be <= upper for every joint; violated at joint index {bad.tolist()}: "
+            f"lower={lower_[bad].tolist()}, upper={upper_[bad].tolist()}"
+        )
+    tool_ = np.eye(4) if tool is None else _check_tool(tool)
+    dt = _float_dtype()
+    return DHChain(
+        d=jnp.asarray(d_, dt),
+        a=jnp.asarray(a_, dt),
+        alpha=jnp.asarray(alpha_, dt),
+        offset=jnp.asarray(offset_, dt),
+        sign=jnp.asarray(sign_, dt),
+        lower=jnp.asarray(lower_, dt),
+        upper=jnp.asarray(upper_, dt),
+        tool=jnp.asarray(tool_, dt),
+        convention=convention,
+        name=name,
+    )
+
+
+def check_q(chain: DHChain, q, name: str = "q") -> Array:
+    """Validate the shape of joint angles eagerly (works on tracers too) and cast to float.
+
+    Returns q as a floating array of shape (..., n) in the chain's precision or wider.
+    """
+    if not isinstance(chain, DHChain):
+        raise ValueError(f"chain must be a DHChain (from jg.dh_chain or jg.robots.load), got {type(chain)}")
+    q = jnp.asarray(q)
+    n = chain.n_joints
+    if q.ndim < 1 or q.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (..., {n}) for chain {chain.name!r}, got {q.shape}")
+    if not jnp.issubdtype(q.dtype, jnp.floating):
+        q = q.astype(chain.dtype)
+    return q.astype(jnp.result_type(q.dtype, chain.dtype))

@@ -1,0 +1,40 @@
+"""Registry of the papers' robots (and UR5e): ``load(name)`` returns a validated DHChain.
+
+One module per robot holds its table, limits and source; a test runs over every entry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from jaxgrasp.kinematics.chain import DHChain
+from jaxgrasp.robots import edo, fanuc_m10ia, melfa_rv3sd, prbt6, ur5e
+
+_REGISTRY: dict[str, Callable[[], DHChain]] = {
+    "edo": edo.chain,  # paper D (TCP with the 132 mm gripper; flange=True for the bare flange)
+    "prbt6": prbt6.chain,  # paper C
+    "fanuc_m10ia": fanuc_m10ia.chain,  # paper B
+    "melfa_rv3sd": melfa_rv3sd.chain,  # paper A
+    "ur5e": ur5e.chain,  # cross-checks
+}
+
+
+def names() -> list[str]:
+    """Names accepted by ``load``."""
+    return list(_REGISTRY)
+
+
+def load(name: str, *, flange: bool = False) -> DHChain:
+    """The DH chain of a registered robot (metres, radians).
+
+    Args:
+      name: one of ``names()``.
+      flange: drop the robot's default tool so that the TCP is the flange (only e.DO has a tool).
+
+    Raises:
+      ValueError: for an unknown name, listing the valid ones.
+    """
+    if name not in _REGISTRY:
+        raise ValueError(f"name must be one of {names()}, got {name!r}")
+    chain = _REGISTRY[name]()
+    return chain.flange() if flange else chain
