@@ -35,20 +35,21 @@ class DHChain:
         joint direction).
       lower, upper: (n,) joint limits on q [rad].
       tool: (4, 4) T_flange_tcp, the fixed transform from the last DH frame to the TCP.
-      convention: "standard" or "modified" (static).
-      name: a label for reports (static).
+      convention: "standard" or "modified" (static: it changes the code, not the values).
+
+    A chain carries no name: static metadata is part of jit's cache key, and two robots with the
+    same structure must share one compiled kernel.
     """
 
-    d: Float[Array, "n"]
-    a: Float[Array, "n"]
-    alpha: Float[Array, "n"]
-    offset: Float[Array, "n"]
-    sign: Float[Array, "n"]
-    lower: Float[Array, "n"]
-    upper: Float[Array, "n"]
+    d: Float[Array, n]
+    a: Float[Array, n]
+    alpha: Float[Array, n]
+    offset: Float[Array, n]
+    sign: Float[Array, n]
+    lower: Float[Array, n]
+    upper: Float[Array, n]
     tool: Float[Array, "4 4"]
     convention: str = struct.field(pytree_node=False, default="standard")
-    name: str = struct.field(pytree_node=False, default="custom")
 
     @property
     def n_joints(self) -> int:
@@ -60,7 +61,7 @@ class DHChain:
 
     def flange(self) -> DHChain:
         """The same chain with the tool removed (TCP = flange)."""
-        return self.replace(tool=jnp.eye(4, dtype=self.dtype), name=self.name + "_flange")
+        return self.replace(tool=jnp.eye(4, dtype=self.dtype))
 
     def with_tool(self, tool: Float[Array, "4 4"]) -> DHChain:
         """The same chain with another T_flange_tcp (validated)."""
@@ -108,7 +109,6 @@ def dh_chain(
     upper: Sequence[float] | None = None,
     tool=None,
     convention: str = "standard",
-    name: str = "custom",
 ) -> DHChain:
     """Build and validate a DH chain (metres and radians).
 
@@ -120,7 +120,6 @@ def dh_chain(
         revolute joint, but finite, so that IK seeds and normalisations are defined).
       tool: (4, 4) T_flange_tcp; default identity.
       convention: "standard" (A = Rz Tz Tx Rx) or "modified" (Craig: A = Rx Tx Rz Tz).
-      name: label used in reports.
 
     Raises:
       ValueError: naming the argument, for wrong lengths, non-finite values, signs other than
@@ -158,7 +157,6 @@ def dh_chain(
         upper=jnp.asarray(upper_, dt),
         tool=jnp.asarray(tool_, dt),
         convention=convention,
-        name=name,
     )
 
 
@@ -168,11 +166,15 @@ def check_q(chain: DHChain, q, name: str = "q") -> Array:
     Returns q as a floating array of shape (..., n) in the chain's precision or wider.
     """
     if not isinstance(chain, DHChain):
-        raise ValueError(f"chain must be a DHChain (from jg.dh_chain or jg.robots.load), got {type(chain)}")
+        raise ValueError(
+            f"chain must be a DHChain (from jg.dh_chain or jg.robots.load), got {type(chain)}"
+        )
     q = jnp.asarray(q)
     n = chain.n_joints
     if q.ndim < 1 or q.shape[-1] != n:
-        raise ValueError(f"{name} must have shape (..., {n}) for chain {chain.name!r}, got {q.shape}")
+        raise ValueError(
+            f"{name} must have shape (..., {n}) for this {n}-joint chain, got {q.shape}"
+        )
     if not jnp.issubdtype(q.dtype, jnp.floating):
         q = q.astype(chain.dtype)
     return q.astype(jnp.result_type(q.dtype, chain.dtype))

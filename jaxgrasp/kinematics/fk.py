@@ -67,7 +67,7 @@ class _Walk(NamedTuple):
     tcp: _Frame
 
 
-def _walk(chain: DHChain, q: Float[Array, "n"]) -> _Walk:
+def _walk(chain: DHChain, q: Float[Array, n]) -> _Walk:
     theta = chain.sign * q + chain.offset
     c_t, s_t = jnp.cos(theta), jnp.sin(theta)
     c_a, s_a = jnp.cos(chain.alpha), jnp.sin(chain.alpha)

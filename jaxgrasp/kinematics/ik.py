@@ -60,7 +60,7 @@ class IKResult:
     iterations: Int[Array, "*batch"]
 
 
-def _spd_solve(A: Float[Array, "n n"], b: Float[Array, "n"]) -> Float[Array, "n"]:
+def _spd_solve(A: Float[Array, "n n"], b: Float[Array, n]) -> Float[Array, n]:
     """Solve A x = b for symmetric positive definite A by an unrolled Cholesky factorisation.
 
     n is static and small (6-7): unrolling turns the solve into O(n^3 / 6) scalar multiply-adds that
@@ -95,8 +95,19 @@ class _Options(struct.PyTreeNode):
     free: tuple[bool, ...] = struct.field(pytree_node=False)
 
 
-def _solve_one(chain: DHChain, T_target, key, q_fixed, pos_tol, rot_tol, rot_weight,
-               lambda_min, max_step, opts: _Options, q_init=None):
+def _solve_one(
+    chain: DHChain,
+    T_target,
+    key,
+    q_fixed,
+    pos_tol,
+    rot_tol,
+    rot_weight,
+    lambda_min,
+    max_step,
+    opts: _Options,
+    q_init=None,
+):
     """LM from ``num_seeds`` parallel seeds towards one target (4, 4), restarting stalled seeds.
 
     Returns the best configuration seen (a converged one if any), its errors, success and the
@@ -142,9 +153,13 @@ def _solve_one(chain: DHChain, T_target, key, q_fixed, pos_tol, rot_tol, rot_wei
         cost_new = jnp.sum(e_new * e_new)
         better = cost_new < cost
         progress = cost_new < _PROGRESS * cost
-        return (jnp.where(better, q_new, q), jnp.where(better, mu * 0.5, mu * 4.0),
-                jnp.where(better, cost_new, cost),
-                jnp.where(better, converged(e_new), converged(e_w)), progress)
+        return (
+            jnp.where(better, q_new, q),
+            jnp.where(better, mu * 0.5, mu * 4.0),
+            jnp.where(better, cost_new, cost),
+            jnp.where(better, converged(e_new), converged(e_w)),
+            progress,
+        )
 
     def rank(cost, ok):  # converged first, then by cost
         return jnp.where(ok, cost, cost + 1e6)
@@ -152,8 +167,11 @@ def _solve_one(chain: DHChain, T_target, key, q_fixed, pos_tol, rot_tol, rot_wei
     def keep_best(best, q, cost, ok):
         i = jnp.argmin(rank(cost, ok))
         take = rank(cost[i], ok[i]) < rank(best[1], best[2])
-        return (jnp.where(take, q[i], best[0]), jnp.where(take, cost[i], best[1]),
-                jnp.where(take, ok[i], best[2]))
+        return (
+            jnp.where(take, q[i], best[0]),
+            jnp.where(take, cost[i], best[1]),
+            jnp.where(take, ok[i], best[2]),
+        )
 
     k_seed, k_restart = jax.random.split(key)
     q0 = random_seeds(k_seed)
@@ -162,8 +180,9 @@ def _solve_one(chain: DHChain, T_target, key, q_fixed, pos_tol, rot_tol, rot_wei
     q0 = jnp.clip(q0, lo, hi)
     e0 = jax.vmap(weighted_error)(q0)
     inf = jnp.asarray(jnp.inf, dtype)
-    best0 = keep_best((q0[0], inf, jnp.zeros((), bool)), q0, jnp.sum(e0 * e0, -1),
-                      jax.vmap(converged)(e0))
+    best0 = keep_best(
+        (q0[0], inf, jnp.zeros((), bool)), q0, jnp.sum(e0 * e0, -1), jax.vmap(converged)(e0)
+    )
     zeros_s = jnp.zeros((S,), jnp.int32)
 
     def cond(state):
@@ -199,22 +218,42 @@ _STALL = 6  # iterations without progress before a seed is restarted
 
 
 @partial(jax.jit, static_argnames=("opts",))
-def _ik_kernel(chain, T_target, q_init, q_fixed, key, pos_tol, rot_tol, rot_weight, lambda_min,
-               max_step, opts: _Options):
+def _ik_kernel(
+    chain,
+    T_target,
+    q_init,
+    q_fixed,
+    key,
+    pos_tol,
+    rot_tol,
+    rot_weight,
+    lambda_min,
+    max_step,
+    opts: _Options,
+):
     batch = T_target.shape[:-2]
     n = chain.n_joints
     T_flat = T_target.reshape((-1, 4, 4))
     B = T_flat.shape[0]
     keys = jax.random.split(key, B)
     q_fixed_flat = jnp.broadcast_to(q_fixed, batch + (n,)).reshape(B, n)
-    solve = partial(_solve_one, chain, pos_tol=pos_tol, rot_tol=rot_tol, rot_weight=rot_weight,
-                    lambda_min=lambda_min, max_step=max_step, opts=opts)
+    solve = partial(
+        _solve_one,
+        chain,
+        pos_tol=pos_tol,
+        rot_tol=rot_tol,
+        rot_weight=rot_weight,
+        lambda_min=lambda_min,
+        max_step=max_step,
+        opts=opts,
+    )
     if q_init is None:
         out = jax.vmap(solve)(T_flat, keys, q_fixed_flat)
     else:
         q_init_flat = jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
-        out = jax.vmap(lambda T, k, qf, qi: solve(T, k, qf, q_init=qi))(T_flat, keys, q_fixed_flat,
-                                                                         q_init_flat)
+        out = jax.vmap(lambda T, k, qf, qi: solve(T, k, qf, q_init=qi))(
+            T_flat, keys, q_fixed_flat, q_init_flat
+        )
     q, pos_err, rot_err, success, it = out
     return IKResult(
         q=q.reshape(batch + (n,)),
@@ -223,6 +262,16 @@ def _ik_kernel(chain, T_target, q_init, q_fixed, key, pos_tol, rot_tol, rot_weig
         success=success.reshape(batch),
         iterations=it.reshape(batch),
     )
+
+
+def _check_broadcast(x, batch: tuple[int, ...], name: str):
+    try:
+        ok = np.broadcast_shapes(x.shape[:-1], batch) == batch
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must broadcast to {batch + x.shape[-1:]}, got {x.shape}")
+    return x
 
 
 def _check_positive(value, name: str) -> float:
@@ -279,21 +328,25 @@ def ik(
         raise ValueError(f"chain must be a DHChain, got {type(chain)}")
     n = chain.n_joints
     T_target = jnp.asarray(T_target)
-    dtype = jnp.result_type(T_target.dtype if jnp.issubdtype(T_target.dtype, jnp.floating)
-                            else chain.dtype, chain.dtype)
+    dtype = jnp.result_type(
+        T_target.dtype if jnp.issubdtype(T_target.dtype, jnp.floating) else chain.dtype, chain.dtype
+    )
     T_target = T_target.astype(dtype)
-    if position_only and T_target.ndim >= 1 and T_target.shape[-1] == 3 and (
-        T_target.ndim < 2 or T_target.shape[-2:] != (4, 4)
+    if (
+        position_only
+        and T_target.ndim >= 1
+        and T_target.shape[-1] == 3
+        and (T_target.ndim < 2 or T_target.shape[-2:] != (4, 4))
     ):
         T_target = se3.make_transform(p=T_target)
     if T_target.ndim < 2 or T_target.shape[-2:] != (4, 4):
-        hint = " or (..., 3) with position_only=True" if position_only else ""
-        raise ValueError(f"T_target must have shape (..., 4, 4){hint}, got {T_target.shape}")
+        raise ValueError(
+            f"T_target must have shape (..., 4, 4) (or (..., 3) with position_only=True), "
+            f"got {T_target.shape}"
+        )
     batch = T_target.shape[:-2]
     if q_init is not None:
-        q_init = check_q(chain, q_init, "q_init").astype(dtype)
-        if jnp.broadcast_shapes(q_init.shape[:-1], batch) != batch:
-            raise ValueError(f"q_init must broadcast to {batch + (n,)}, got {q_init.shape}")
+        q_init = _check_broadcast(check_q(chain, q_init, "q_init").astype(dtype), batch, "q_init")
     fixed = tuple(int(i) for i in fixed_joints)
     for i in fixed:
         if not 0 <= i < n:
@@ -302,16 +355,25 @@ def ik(
         q_fixed = jnp.zeros((n,), dtype)
     else:
         q_fixed = check_q(chain, q_fixed, "q_fixed").astype(dtype)
-        if jnp.broadcast_shapes(q_fixed.shape[:-1], batch) != batch:
-            raise ValueError(f"q_fixed must broadcast to {batch + (n,)}, got {q_fixed.shape}")
+        q_fixed = _check_broadcast(q_fixed, batch, "q_fixed")
     if int(num_seeds) < 1:
         raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
     if int(max_iters) < 0:
         raise ValueError(f"max_iters must be >= 0, got {max_iters}")
-    opts = _Options(num_seeds=int(num_seeds), max_iters=int(max_iters),
-                    position_only=bool(position_only),
-                    free=tuple(i not in fixed for i in range(n)))
-    scalars = [jnp.asarray(_check_positive(v, name), dtype) for v, name in (
-        (pos_tol, "pos_tol"), (rot_tol, "rot_tol"), (rot_weight, "rot_weight"),
-        (lambda_min, "lambda_min"), (max_step, "max_step"))]
+    opts = _Options(
+        num_seeds=int(num_seeds),
+        max_iters=int(max_iters),
+        position_only=bool(position_only),
+        free=tuple(i not in fixed for i in range(n)),
+    )
+    scalars = [
+        jnp.asarray(_check_positive(v, name), dtype)
+        for v, name in (
+            (pos_tol, "pos_tol"),
+            (rot_tol, "rot_tol"),
+            (rot_weight, "rot_weight"),
+            (lambda_min, "lambda_min"),
+            (max_step, "max_step"),
+        )
+    ]
     return _ik_kernel(chain, T_target, q_init, q_fixed, key, *scalars, opts=opts)

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 
-def safe_norm(v: Float[Array, "... k"], axis: int = -1) -> Float[Array, "..."]:
+def safe_norm(v: Float[Array, "... k"], axis: int = -1) -> Float[Array, ...]:
     """Euclidean norm whose gradient is 0 (not NaN) at v = 0."""
     sq = jnp.sum(v * v, axis=axis)
     is_zero = sq <= 0.0
@@ -36,8 +36,9 @@ def rotmat_to_quat(R: Float[Array, "... 3 3"]) -> Float[Array, "... 4"]:
     m20, m21, m22 = R[..., 2, 0], R[..., 2, 1], R[..., 2, 2]
     tr = m00 + m11 + m22
     # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (each minus 1 rearranged): the largest is the stable pivot.
-    pivots = jnp.stack([1.0 + tr, 1.0 + m00 - m11 - m22, 1.0 - m00 + m11 - m22,
-                        1.0 - m00 - m11 + m22], axis=-1)
+    pivots = jnp.stack(
+        [1.0 + tr, 1.0 + m00 - m11 - m22, 1.0 - m00 + m11 - m22, 1.0 - m00 - m11 + m22], axis=-1
+    )
     cand = jnp.stack(
         [
             jnp.stack([pivots[..., 0], m21 - m12, m02 - m20, m10 - m01], axis=-1),
@@ -104,7 +105,9 @@ def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
     )
 
 
-def rotation_angle(R_a_b: Float[Array, "... 3 3"], R_a_c: Float[Array, "... 3 3"]) -> Float[Array, "..."]:
+def rotation_angle(
+    R_a_b: Float[Array, "... 3 3"], R_a_c: Float[Array, "... 3 3"]
+) -> Float[Array, ...]:
     """Geodesic angle [rad] between two rotations, in [0, pi].
 
     Uses atan2(|vee(R - R^T)| / 2, (tr R - 1) / 2) of the relative rotation, which is accurate at
@@ -119,14 +122,16 @@ def rotation_angle(R_a_b: Float[Array, "... 3 3"], R_a_c: Float[Array, "... 3 3"
     return jnp.arctan2(sin_part, cos_part)
 
 
-def position_error(T_a_b: Float[Array, "... 4 4"], T_a_c: Float[Array, "... 4 4"]) -> Float[Array, "..."]:
+def position_error(
+    T_a_b: Float[Array, "... 4 4"], T_a_c: Float[Array, "... 4 4"]
+) -> Float[Array, ...]:
     """Distance [m] between the origins of two poses (gradient finite at zero distance)."""
     return safe_norm(T_a_b[..., :3, 3] - T_a_c[..., :3, 3])
 
 
 def pose_error(
     T_a_b: Float[Array, "... 4 4"], T_a_c: Float[Array, "... 4 4"]
-) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+) -> tuple[Float[Array, ...], Float[Array, ...]]:
     """(position error [m], rotation error [rad]) between two poses."""
     return position_error(T_a_b, T_a_c), rotation_angle(T_a_b[..., :3, :3], T_a_c[..., :3, :3])
 

@@ -21,5 +21,4 @@ def chain() -> DHChain:
         lower=deg([-179, -99, -99, -179, -103.5, -179]),
         upper=deg([179, 99, 99, 179, 103.5, 179]),
         tool=tz(TOOL_LENGTH_M),
-        name="edo",
     )

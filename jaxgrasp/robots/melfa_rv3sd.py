@@ -18,5 +18,4 @@ def chain() -> DHChain:
         offset=deg([0, -90, -90, 0, 0, 0]),
         lower=deg([-170, -90, -20, -160, -120, -360]),
         upper=deg([170, 135, 171, 160, 120, 360]),
-        name="melfa_rv3sd",
     )

@@ -19,5 +19,4 @@ def chain() -> DHChain:
         alpha=deg([90, 0, 0, 90, -90, 0]),
         lower=[-two_pi, -two_pi, -np.pi, -two_pi, -two_pi, -two_pi],
         upper=[two_pi, two_pi, np.pi, two_pi, two_pi, two_pi],
-        name="ur5e",
     )

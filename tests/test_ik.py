@@ -1,0 +1,127 @@
+import importlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgrasp as jg
+
+from .conftest import ROBOTS, random_q
+
+N_TARGETS = 300
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_reaches_random_targets(name):
+    c = jg.robots.load(name)
+    q_true = random_q(c, N_TARGETS, seed=21).astype(np.float32)
+    T = jg.fk(c, q_true)
+    res = jg.ik(c, T, key=jax.random.key(0))
+    assert res.q.shape == (N_TARGETS, 6) and res.success.shape == (N_TARGETS,)
+    assert np.mean(res.success) >= 0.99
+    # success means what it says, checked independently of the solver's own errors
+    pos, rot = jg.se3.pose_error(T, jg.fk(c, res.q))
+    ok = np.asarray(res.success)
+    assert np.all(np.asarray(pos)[ok] <= 1.05e-4) and np.all(np.asarray(rot)[ok] <= 1.05e-3)
+    q = np.asarray(res.q)
+    assert np.all(q >= np.asarray(c.lower)) and np.all(q <= np.asarray(c.upper))
+
+
+def test_unreachable_and_nonfinite_targets_fail_cleanly():
+    c = jg.robots.load("edo")
+    T = np.tile(np.eye(4, dtype=np.float32), (4, 1, 1))
+    T[0, :3, 3] = [3.0, 0.0, 0.0]  # 3 m away: out of reach
+    T[1, 0, 3] = np.nan
+    T[2, 0, 0] = np.inf
+    T[3] = np.asarray(jg.fk(c, jnp.full(6, 0.2)))  # reachable control
+    res = jg.ik(c, T, key=jax.random.key(1))
+    np.testing.assert_array_equal(res.success, [False, False, False, True])
+    assert np.all(np.isfinite(np.asarray(res.q)))
+    # the unreachable target ends at the closest reachable point: about 3 m - reach away
+    assert 1.5 < float(res.pos_err[0]) < 2.5
+
+
+def test_deterministic_for_a_key():
+    c = jg.robots.load("prbt6")
+    T = jg.fk(c, random_q(c, 32, seed=22))
+    a, b = jg.ik(c, T, key=jax.random.key(5)), jg.ik(c, T, key=jax.random.key(5))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.iterations, b.iterations)
+
+
+def test_fixed_joints_paper_d():
+    """Paper D fixes q4 = 0 and sets q6 from the object; targets made with those values."""
+    c = jg.robots.load("edo")
+    q_true = random_q(c, 100, seed=23).astype(np.float32)
+    q_true[:, 3] = 0.0
+    res = jg.ik(c, jg.fk(c, q_true), key=jax.random.key(2), fixed_joints=(3, 5), q_fixed=q_true)
+    np.testing.assert_array_equal(np.asarray(res.q)[:, 3], 0.0)
+    np.testing.assert_array_equal(np.asarray(res.q)[:, 5], q_true[:, 5])
+    assert np.mean(res.success) >= 0.97  # 4 free joints: fewer solutions, same bar on the pose
+
+
+def test_position_only_accepts_points():
+    c = jg.robots.load("ur5e")
+    p = np.asarray(jg.fk(c, random_q(c, 50, seed=24)))[:, :3, 3]
+    res = jg.ik(c, p, key=jax.random.key(3), position_only=True)
+    assert np.all(res.success)
+    pos = np.linalg.norm(np.asarray(jg.fk(c, res.q))[:, :3, 3] - p, axis=-1)
+    assert pos.max() <= 1.05e-4
+
+
+def test_q_init_at_solution_converges_immediately():
+    c = jg.robots.load("fanuc_m10ia")
+    q = random_q(c, 8, seed=25).astype(np.float32)
+    res = jg.ik(c, jg.fk(c, q), key=jax.random.key(4), q_init=q)
+    assert np.all(res.success) and np.all(np.asarray(res.iterations) == 0)
+
+
+def test_batch_shapes():
+    c = jg.robots.load("edo")
+    T = jg.fk(c, jnp.zeros((2, 3, 6)))
+    res = jg.ik(c, T, key=jax.random.key(0), num_seeds=2)
+    assert res.q.shape == (2, 3, 6) and res.pos_err.shape == (2, 3)
+    assert jg.ik(c, T[0, 0], key=jax.random.key(0), num_seeds=2).q.shape == (6,)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(T_target=np.zeros((5, 3, 4))), r"T_target must have shape \(\.\.\., 4, 4\)"),
+        (dict(T_target=np.zeros((5, 3))), "or \\(\\.\\.\\., 3\\) with position_only"),
+        (dict(q_init=np.zeros((5, 5))), "q_init must have shape"),
+        (dict(q_init=np.zeros((4, 6))), "q_init must broadcast"),
+        (dict(fixed_joints=(6,)), "fixed_joints must hold indices"),
+        (dict(q_fixed=np.zeros(3)), "q_fixed must have shape"),
+        (dict(pos_tol=0.0), "pos_tol must be a positive"),
+        (dict(rot_tol=np.nan), "rot_tol must be a positive"),
+        (dict(num_seeds=0), "num_seeds must be >= 1"),
+    ],
+)
+def test_bad_input_raises(kwargs, match):
+    c = jg.robots.load("edo")
+    args = dict(T_target=np.tile(np.eye(4), (5, 1, 1)), key=jax.random.key(0))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        jg.ik(c, **args)
+
+
+def test_no_recompilation_when_values_change():
+    c1, c2 = jg.robots.load("edo"), jg.robots.load("ur5e")
+    T = jg.fk(c1, jnp.zeros((16, 6)))
+    jg.ik(c1, T, key=jax.random.key(0), num_seeds=2)
+    before = importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size()
+    for s in range(2):
+        jg.ik(c2, T + 0.01 * s, key=jax.random.key(s), num_seeds=2, pos_tol=2e-4)
+    assert importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size() == before
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ROBOTS)
+def test_issue_bar_10k_targets(name):
+    """The issue's bar: >= 99.5% of 10,000 random reachable targets at 0.1 mm and 0.001 rad."""
+    c = jg.robots.load(name)
+    T = jg.fk(c, random_q(c, 10_000, seed=31).astype(np.float32))
+    res = jg.ik(c, T, key=jax.random.key(0))
+    assert float(np.mean(res.success)) >= 0.995
