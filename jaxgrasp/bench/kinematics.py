@@ -1,0 +1,332 @@
+"""``jaxgrasp bench kinematics``: throughput of fk, jacobian and ik against anchor libraries.
+
+Measured in one run on one device (DESIGN.md, "how we measure"):
+  * jaxgrasp ``jg.fk`` / ``jg.jacobian`` / ``jg.ik`` (float32),
+  * ``dh_matmul``: a plain ``jit(vmap)`` of the 4x4 DH matrix product, and ``jacfwd`` of it,
+  * ``mjx``: ``mjx.kinematics`` on the exported MJCF (TCP site pose), vmapped,
+  * ``pytorch_kinematics`` (if importable): forward_kinematics, jacobian, PseudoInverseIK
+    (its defaults, with num_retries=10, which it requires; success at its own 1 mm / 0.01 rad).
+
+Timing: one warm-up call (compilation excluded), then the median of ``repeats`` calls, each ended
+by ``block_until_ready`` (``torch.cuda.synchronize`` for torch). The memory floor of a kernel is
+(bytes in + bytes out) / bandwidth, with the bandwidth measured in the same run by a
+device-to-device copy; ``of_floor`` = measured throughput / floor throughput.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxgrasp as jg
+
+FLOAT_BYTES = 4
+
+
+def _median_seconds(
+    fn: Callable[..., object], *args, repeats: int, sync: Callable[[object], None]
+) -> tuple[float, object]:
+    """(median wall time [s] of fn(*args) over `repeats` calls after one warm-up, last output)."""
+    out = fn(*args)  # warm-up: compile / allocate
+    sync(out)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        sync(out)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def _jax_sync(out) -> None:
+    jax.block_until_ready(out)
+
+
+def measure_copy_bandwidth(n_bytes: int = 1 << 30, repeats: int = 5) -> float:
+    """Device-to-device copy bandwidth [B/s], counting bytes read plus bytes written."""
+    n = n_bytes // FLOAT_BYTES
+    x = jnp.ones((n,), jnp.float32)
+    copy = jax.jit(lambda a: a + 1.0)  # read n, write n: the same traffic pattern as our kernels
+    t, _ = _median_seconds(copy, x, repeats=repeats, sync=_jax_sync)
+    return 2 * n * FLOAT_BYTES / t
+
+
+def _dh_matmul_fk(chain: jg.DHChain):
+    """The anchor: a textbook jit(vmap) of the product of 4x4 DH matrices."""
+
+    def one(q):
+        theta = chain.sign * q + chain.offset
+        T = jnp.eye(4, dtype=q.dtype)
+        for i in range(chain.n_joints):
+            ct, st = jnp.cos(theta[i]), jnp.sin(theta[i])
+            ca, sa = jnp.cos(chain.alpha[i]), jnp.sin(chain.alpha[i])
+            A = jnp.array(
+                [
+                    [ct, -st * ca, st * sa, chain.a[i] * ct],
+                    [st, ct * ca, -ct * sa, chain.a[i] * st],
+                    [0.0, sa, ca, chain.d[i]],
+                    [0.0, 0.0, 0.0, 1.0],
+                ]
+            )
+            T = T @ A
+        return T @ chain.tool
+
+    return one
+
+
+class _Rows:
+    def __init__(self, bandwidth: float | None):
+        self.rows: list[dict] = []
+        self.bandwidth = bandwidth
+
+    def add(self, op, impl, batch, seconds, bytes_per_item=None, **extra):
+        row = dict(op=op, impl=impl, batch=int(batch), seconds=seconds, per_s=batch / seconds)
+        if bytes_per_item and self.bandwidth:
+            row["floor_per_s"] = self.bandwidth / bytes_per_item
+            row["of_floor"] = row["per_s"] / row["floor_per_s"]
+        row.update(extra)
+        self.rows.append(row)
+        return row
+
+
+def _pk_chain(chain: jg.DHChain, device: str):
+    import pytorch_kinematics as pk
+    import torch
+
+    # pytorch_kinematics keys its joint-type table by MuJoCo enum members, which mujoco >= 3.3
+    # no longer equates with the integers its model views return: re-key it by value.
+    pk.mjcf.JOINT_TYPE_MAP = {
+        int(getattr(k, "value", k)): v for k, v in pk.mjcf.JOINT_TYPE_MAP.items()
+    }
+    xml = jg.sim.to_mjcf(chain)
+    return (
+        pk,
+        torch,
+        pk.build_serial_chain_from_mjcf(xml, "tcp").to(dtype=torch.float32, device=device),
+    )
+
+
+def run(
+    robot: str = "edo",
+    *,
+    fk_batches: tuple[int, ...] = (10**3, 10**4, 10**5, 10**6, 10**7),
+    ik_batches: tuple[int, ...] = (10**3, 10**4, 10**5),
+    anchor_max_batch: int = 10**6,
+    pk_ik_max_batch: int = 10**4,
+    repeats: int = 5,
+    anchors: bool = True,
+    progress: bool = True,
+) -> dict:
+    """Run the benchmark and return {"device", "versions", "rows", ...} (see module docstring)."""
+    from tqdm import tqdm
+
+    chain = jg.robots.load(robot)
+    n = chain.n_joints
+    dev = jax.devices()[0]
+    on_gpu = dev.platform == "gpu"
+    bandwidth = measure_copy_bandwidth((1 << 30) if on_gpu else (1 << 27), repeats)
+    rows = _Rows(bandwidth)
+    fk_bytes = (n + 16) * FLOAT_BYTES  # q in, 4x4 out
+    jac_bytes = (n + 6 * n) * FLOAT_BYTES
+    ik_bytes = (16 + n + 2) * FLOAT_BYTES + 1 + 4  # target in; q, errors, success, iterations out
+
+    def sample_q(batch, seed=0):
+        u = jax.random.uniform(jax.random.key(seed), (batch, n), jnp.float32)
+        return chain.lower + u * (chain.upper - chain.lower)
+
+    plan = [("fk", b) for b in fk_batches] + [("jacobian", b) for b in fk_batches]
+    plan += [("ik", b) for b in ik_batches]
+    mjx_fn = pk_mod = None
+    if anchors:
+        mjx_fn = jg.sim.mjx_site_poses(jg.sim.load_model(chain), "tcp")
+        try:
+            pk_mod = _pk_chain(chain, "cuda" if on_gpu else "cpu")
+        except ImportError:
+            pk_mod = None
+    dh_fk = jax.jit(jax.vmap(_dh_matmul_fk(chain)))
+    dh_jac = jax.jit(jax.vmap(jax.jacfwd(_dh_matmul_fk(chain))))
+
+    jax_timer = dict(repeats=repeats, sync=_jax_sync)
+    desc = f"bench kinematics ({robot}, {dev.platform})"
+    for op, batch in tqdm(plan, desc=desc, disable=not progress):
+        q = sample_q(batch)
+        if op == "fk":
+            t, _ = _median_seconds(jg.fk, chain, q, **jax_timer)
+            rows.add(op, "jaxgrasp", batch, t, fk_bytes)
+            if anchors:  # jitted JAX like ours: measured at every batch size
+                rows.add(
+                    op, "dh_matmul", batch, _median_seconds(dh_fk, q, **jax_timer)[0], fk_bytes
+                )
+            if anchors and batch <= anchor_max_batch:
+                rows.add(op, "mjx", batch, _median_seconds(mjx_fn, q, **jax_timer)[0], fk_bytes)
+                if pk_mod:
+                    pk, torch, pk_chain = pk_mod
+                    q_t = torch.tensor(np.asarray(q), device=pk_chain.device)
+                    t, _ = _median_seconds(
+                        lambda x, c=pk_chain: c.forward_kinematics(x).get_matrix(),
+                        q_t,
+                        repeats=repeats,
+                        sync=_torch_sync(torch),
+                    )
+                    rows.add(op, "pytorch_kinematics", batch, t, fk_bytes)
+        elif op == "jacobian":
+            t, _ = _median_seconds(jg.jacobian, chain, q, **jax_timer)
+            rows.add(op, "jaxgrasp", batch, t, jac_bytes)
+            if anchors and batch <= anchor_max_batch:
+                t, _ = _median_seconds(dh_jac, q, **jax_timer)
+                rows.add(op, "dh_matmul_jacfwd", batch, t, jac_bytes)
+                if pk_mod:
+                    pk, torch, pk_chain = pk_mod
+                    q_t = torch.tensor(np.asarray(q), device=pk_chain.device)
+                    t, _ = _median_seconds(
+                        pk_chain.jacobian, q_t, repeats=repeats, sync=_torch_sync(torch)
+                    )
+                    rows.add(op, "pytorch_kinematics", batch, t, jac_bytes)
+        else:
+            T = jg.fk(chain, sample_q(batch, seed=1))
+            key = jax.random.key(0)
+            t, r = _median_seconds(lambda T_, k=key: jg.ik(chain, T_, key=k), T, **jax_timer)
+            rows.add(
+                op,
+                "jaxgrasp",
+                batch,
+                t,
+                ik_bytes,
+                success=float(jnp.mean(r.success)),
+                tolerance="0.1 mm / 0.001 rad",
+                mean_iterations=float(jnp.mean(r.iterations)),
+            )
+            if anchors and pk_mod and batch <= pk_ik_max_batch:
+                pk, torch, pk_chain = pk_mod
+                target = pk.Transform3d(matrix=torch.tensor(np.asarray(T), device=pk_chain.device))
+                limits = torch.stack([pk_chain.low, pk_chain.high], 1)
+                solver = pk.PseudoInverseIK(pk_chain, joint_limits=limits, num_retries=10)
+                t, sol = _median_seconds(
+                    solver.solve, target, repeats=max(1, min(repeats, 3)), sync=_torch_sync(torch)
+                )
+                rows.add(
+                    op,
+                    "pytorch_kinematics",
+                    batch,
+                    t,
+                    ik_bytes,
+                    success=float(sol.converged_any.float().mean()),
+                    tolerance="1 mm / 0.01 rad (its defaults)",
+                )
+    return dict(
+        benchmark="kinematics",
+        robot=robot,
+        device=_device_name(),
+        platform=dev.platform,
+        copy_bandwidth_bytes_per_s=bandwidth,
+        bytes_per_item=dict(fk=fk_bytes, jacobian=jac_bytes, ik=ik_bytes),
+        repeats=repeats,
+        versions=versions(),
+        rows=rows.rows,
+    )
+
+
+def ik_success(n_targets: int = 10_000, seed: int = 31, progress: bool = True) -> list[dict]:
+    """The issue's IK bar for every robot: success at 0.1 mm / 0.001 rad on ``n_targets`` random
+    reachable targets (fk of q uniform inside the limits), default settings, one timed call."""
+    from tqdm import tqdm
+
+    out = []
+    for name in tqdm(jg.robots.names(), desc="ik success", disable=not progress):
+        chain = jg.robots.load(name)
+        u = jax.random.uniform(jax.random.key(seed), (n_targets, chain.n_joints), jnp.float32)
+        T = jg.fk(chain, chain.lower + u * (chain.upper - chain.lower))
+        t, r = _median_seconds(
+            lambda T_, c=chain: jg.ik(c, T_, key=jax.random.key(0)), T, repeats=1, sync=_jax_sync
+        )
+        ok = np.asarray(r.success)
+        out.append(
+            dict(
+                robot=name,
+                targets=n_targets,
+                success=float(ok.mean()),
+                failures=int((~ok).sum()),
+                pos_err_p99_m=float(np.percentile(np.asarray(r.pos_err), 99)),
+                rot_err_p99_rad=float(np.percentile(np.asarray(r.rot_err), 99)),
+                mean_iterations=float(np.mean(np.asarray(r.iterations))),
+                seconds=t,
+            )
+        )
+    return out
+
+
+def _torch_sync(torch):
+    def sync(_out):
+        if torch.cuda.is_available():
+            torch.cuda.synchronize()
+
+    return sync
+
+
+def _device_name() -> str:
+    d = jax.devices()[0]
+    kind = getattr(d, "device_kind", d.platform)
+    if d.platform == "cpu":
+        return f"cpu: {platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    return str(kind)
+
+
+def versions() -> dict:
+    """Versions of the packages a result depends on (those that are importable)."""
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in (
+        "jaxgrasp",
+        "jax",
+        "jaxlib",
+        "flax",
+        "optax",
+        "mujoco",
+        "mujoco-mjx",
+        "numpy",
+        "torch",
+        "pytorch_kinematics",
+    ):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def format_table(result: dict) -> str:
+    """Markdown table of a result, one line per (op, impl, batch)."""
+    lines = [
+        f"device: {result['device']}; robot {result['robot']}; copy bandwidth "
+        f"{result['copy_bandwidth_bytes_per_s'] / 1e9:.0f} GB/s",
+        "",
+        "| op | impl | batch | per second | of memory floor | success |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for r in result["rows"]:
+        floor = f"{r['of_floor']:.3f}" if "of_floor" in r else ""
+        succ = f"{100 * r['success']:.2f}% @ {r['tolerance']}" if "success" in r else ""
+        lines.append(
+            f"| {r['op']} | {r['impl']} | {r['batch']:.0e} | {r['per_s']:.3g} | {floor} | {succ} |"
+        )
+    return "\n".join(lines)
+
+
+def write_json_atomic(obj: dict, path: str) -> None:
+    """Write JSON to a temporary file beside `path`, then rename: never a half-written file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)

@@ -1,0 +1,129 @@
+"""The ``jaxgrasp`` command: ``info`` and ``bench`` (later issues add ``reproduce`` and ``sweep``).
+
+Thin by design: argument parsing here, the work in library modules that tests import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _info(args: argparse.Namespace) -> int:
+    import jax
+    import numpy as np
+
+    import jaxgrasp as jg
+    from jaxgrasp.bench.kinematics import versions
+
+    print("jaxgrasp", jg.__version__)
+    for k, v in versions().items():
+        print(f"  {k:20s} {v}")
+    print(
+        "JAX devices:",
+        ", ".join(f"{d.platform}:{getattr(d, 'device_kind', '')}" for d in jax.devices()),
+    )
+    print("robots:")
+    for name in jg.robots.names():
+        c = jg.robots.load(name)
+        lo, hi = np.rad2deg(np.asarray(c.lower)), np.rad2deg(np.asarray(c.upper))
+        reach = float(np.sum(np.abs(np.asarray(c.a))) + np.sum(np.abs(np.asarray(c.d))))
+        print(
+            f"  {name:12s} {c.n_joints} joints, {c.convention} DH, |a|+|d| {reach:.3f} m, "
+            + "limits [deg] "
+            + " ".join(f"[{a:.0f},{b:.0f}]" for a, b in zip(lo, hi, strict=True))
+        )
+    return 0
+
+
+def _parse_batches(text: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(float(x)) for x in text.split(","))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated batch sizes like 1e3,1e4, got {text!r}"
+        ) from err
+    if not vals or min(vals) < 1:
+        raise argparse.ArgumentTypeError(f"batch sizes must be positive, got {text!r}")
+    return vals
+
+
+def _bench_kinematics(args: argparse.Namespace) -> int:
+    import jaxgrasp as jg
+    from jaxgrasp.bench import kinematics as bk
+
+    if args.robot not in jg.robots.names():
+        print(
+            f"error: --robot must be one of {jg.robots.names()}, got {args.robot!r}",
+            file=sys.stderr,
+        )
+        return 2
+    kwargs = {}
+    if args.quick:
+        kwargs.update(
+            fk_batches=(10**3, 10**4, 10**5),
+            ik_batches=(10**3,),
+            anchor_max_batch=10**4,
+            pk_ik_max_batch=10**3,
+            repeats=3,
+        )
+    if args.fk_batches:
+        kwargs["fk_batches"] = args.fk_batches
+    if args.ik_batches:
+        kwargs["ik_batches"] = args.ik_batches
+    if args.repeats:
+        kwargs["repeats"] = args.repeats
+    result = bk.run(
+        args.robot, anchors=not args.no_anchors, progress=not args.no_progress, **kwargs
+    )
+    print(bk.format_table(result))
+    bk.write_json_atomic(result, args.out)
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxgrasp", description="Differentiable robot kinematics and grasping research in JAX."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_info = sub.add_parser("info", help="versions, JAX devices and the registered robots")
+    p_info.set_defaults(func=_info)
+    p_bench = sub.add_parser("bench", help="benchmarks against anchor libraries (table + JSON)")
+    bench_sub = p_bench.add_subparsers(dest="benchmark", required=True)
+    p_kin = bench_sub.add_parser(
+        "kinematics",
+        help="fk / jacobian / ik throughput vs pytorch_kinematics, MJX and a plain DH product",
+    )
+    p_kin.add_argument(
+        "--robot", default="edo", help="robot name (see `jaxgrasp info`); default edo"
+    )
+    p_kin.add_argument(
+        "--quick", action="store_true", help="small batches (CPU smoke run, ~1 minute)"
+    )
+    p_kin.add_argument(
+        "--fk-batches", type=_parse_batches, help="fk/jacobian batch sizes, e.g. 1e3,1e5,1e7"
+    )
+    p_kin.add_argument("--ik-batches", type=_parse_batches, help="ik batch sizes, e.g. 1e3,1e5")
+    p_kin.add_argument("--repeats", type=int, help="timed repeats per case (median is reported)")
+    p_kin.add_argument(
+        "--ik-success",
+        type=int,
+        metavar="N",
+        default=0,
+        help="also measure IK success on N random targets for every robot",
+    )
+    p_kin.add_argument("--no-anchors", action="store_true", help="measure jaxgrasp only")
+    p_kin.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p_kin.add_argument("--out", default="out/bench_kinematics.json", help="JSON output path")
+    p_kin.set_defaults(func=_bench_kinematics)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
