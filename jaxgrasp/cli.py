@@ -77,6 +77,9 @@ def _bench_kinematics(args: argparse.Namespace) -> int:
         args.robot, anchors=not args.no_anchors, progress=not args.no_progress, **kwargs
     )
     print(bk.format_table(result))
+    if args.ik_success:
+        result["ik_success"] = bk.ik_success(args.ik_success, progress=not args.no_progress)
+        print("\n" + bk.format_ik_success(result["ik_success"]))
     bk.write_json_atomic(result, args.out)
     print(f"\nwrote {args.out}")
     return 0

@@ -322,6 +322,20 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def format_ik_success(rows: list[dict]) -> str:
+    """Markdown table of ``ik_success`` rows."""
+    lines = [
+        "| robot | targets | success | failures | p99 pos err [mm] | p99 rot err [rad] | s |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['robot']} | {r['targets']} | {100 * r['success']:.2f}% | {r['failures']} "
+            f"| {1e3 * r['pos_err_p99_m']:.4f} | {r['rot_err_p99_rad']:.2e} | {r['seconds']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def write_json_atomic(obj: dict, path: str) -> None:
     """Write JSON to a temporary file beside `path`, then rename: never a half-written file."""
     folder = os.path.dirname(os.path.abspath(path))

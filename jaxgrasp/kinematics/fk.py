@@ -4,11 +4,16 @@ The core math is written for one configuration ``q`` (n,) and vmapped at the bou
 functions check shapes eagerly and call a private jitted kernel, so any batch shape works and a
 user's own ``jit`` inlines them.
 
-Why the frame is carried as four column 3-vectors (x, y, z axes and origin) instead of a 4x4
-matrix: each DH factor (Rz, Rx, Tz, Tx) then touches only two columns with a few multiply-adds, and
-the whole chain becomes elementwise arithmetic that XLA fuses into one kernel, instead of a
-sequence of tiny batched matrix products (``dot`` ops) that run far from the memory-bandwidth
-floor on a GPU.
+Why scalars: a frame is carried as 12 scalars (the x, y, z axes and the origin p, 3 components
+each), never as a 4x4 matrix. Each DH factor (Rz, Rx, Tz, Tx) then touches a few components with
+a handful of multiply-adds, and after vmap the whole chain is elementwise arithmetic on (B,)
+arrays with no ``dot`` and no gather: XLA fuses it into one kernel. Two rules keep it that way on
+a GPU (measured on an H100, see README):
+
+* matrices are assembled only at the very end, after an ``optimization_barrier`` on the scalar
+  results. Without it XLA fuses the chain into the concatenate that builds the (B, 4, 4) output
+  and recomputes the whole chain once per output element: 16 times for a pose;
+* the IK loop (``ik.py``) consumes the scalars directly and keeps its state as scalars too.
 
 The Jacobian is analytic (from the joint axes and origins gathered on the way), not autodiff of
 the pose: column i is sign_i * [z_i x (p_tcp - p_i); z_i] in the base frame, rows 0-2 linear
@@ -25,112 +30,155 @@ from jaxtyping import Array, Float
 
 from jaxgrasp.kinematics.chain import DHChain, check_q
 
-
-class _Frame(NamedTuple):
-    """A rigid transform T_base_frame as its columns: axes x, y, z and origin p, each (3,)."""
-
-    x: Array
-    y: Array
-    z: Array
-    p: Array
-
-    def as_matrix(self) -> Float[Array, "4 4"]:
-        top = jnp.stack([self.x, self.y, self.z, self.p], axis=-1)  # (3, 4)
-        bottom = jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype=top.dtype)
-        return jnp.concatenate([top, bottom], axis=0)
-
-    def compose(self, T: Float[Array, "4 4"]) -> _Frame:
-        """self @ T for a general rigid transform T."""
-        cols = [self.x * T[0, j] + self.y * T[1, j] + self.z * T[2, j] for j in range(3)]
-        p = self.p + self.x * T[0, 3] + self.y * T[1, 3] + self.z * T[2, 3]
-        return _Frame(cols[0], cols[1], cols[2], p)
+Vec3 = tuple  # three scalars (or three arrays of the same shape after vmap)
 
 
-def _identity_frame(dtype) -> _Frame:
-    eye = jnp.eye(3, dtype=dtype)
-    return _Frame(eye[0], eye[1], eye[2], jnp.zeros(3, dtype))
+class Frame(NamedTuple):
+    """A rigid transform T_base_frame as its columns: axes x, y, z and origin p (Vec3 each)."""
+
+    x: Vec3
+    y: Vec3
+    z: Vec3
+    p: Vec3
+
+    def rows12(self) -> tuple:
+        """The top 3 x 4 block of the homogeneous matrix, row-major (12 scalars)."""
+        return tuple(c[r] for r in range(3) for c in (self.x, self.y, self.z, self.p))
+
+    def compose(self, T: Float[Array, "4 4"]) -> Frame:
+        """self @ T for a rigid transform T."""
+        cols = [
+            _add3(_scale3(self.x, T[0, j]), _scale3(self.y, T[1, j]), _scale3(self.z, T[2, j]))
+            for j in range(4)
+        ]
+        return Frame(cols[0], cols[1], cols[2], _add3(self.p, cols[3]))
 
 
-def _rz(f: _Frame, c, s) -> _Frame:
-    return _Frame(c * f.x + s * f.y, c * f.y - s * f.x, f.z, f.p)
+def _scale3(v: Vec3, s) -> Vec3:
+    return (v[0] * s, v[1] * s, v[2] * s)
 
 
-def _rx(f: _Frame, c, s) -> _Frame:
-    return _Frame(f.x, c * f.y + s * f.z, c * f.z - s * f.y, f.p)
+def _add3(*vs: Vec3) -> Vec3:
+    return tuple(sum(v[k] for v in vs) for k in range(3))
 
 
-class _Walk(NamedTuple):
+def cross3(a: Vec3, b: Vec3) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _identity_frame(dtype) -> Frame:
+    one, zero = jnp.ones((), dtype), jnp.zeros((), dtype)
+    return Frame((one, zero, zero), (zero, one, zero), (zero, zero, one), (zero, zero, zero))
+
+
+def _rz(f: Frame, c, s) -> Frame:
+    x = tuple(c * f.x[k] + s * f.y[k] for k in range(3))
+    y = tuple(c * f.y[k] - s * f.x[k] for k in range(3))
+    return Frame(x, y, f.z, f.p)
+
+
+def _rx(f: Frame, c, s) -> Frame:
+    y = tuple(c * f.y[k] + s * f.z[k] for k in range(3))
+    z = tuple(c * f.z[k] - s * f.y[k] for k in range(3))
+    return Frame(f.x, y, z, f.p)
+
+
+class Walk(NamedTuple):
     """Everything one pass down the chain produces for one configuration."""
 
-    links: list[_Frame]  # frame after joint i, i = 1..n (links[-1] is the flange)
-    axes: list[_Frame]  # frame whose z axis / origin is joint i's rotation axis / a point on it
-    tcp: _Frame
+    links: list[Frame]  # frame after joint i, i = 1..n (links[-1] is the flange)
+    axes: list[Frame]  # frame whose z axis / origin is joint i's rotation axis / a point on it
+    tcp: Frame
 
 
-def _walk(chain: DHChain, q: Float[Array, n]) -> _Walk:
-    theta = chain.sign * q + chain.offset
-    c_t, s_t = jnp.cos(theta), jnp.sin(theta)
-    c_a, s_a = jnp.cos(chain.alpha), jnp.sin(chain.alpha)
-    f = _identity_frame(q.dtype)
+def walk(chain: DHChain, q) -> Walk:
+    """Frames of one configuration q (n,) (an array or a sequence of scalars), as scalars."""
+    f = _identity_frame(jnp.result_type(q[0]))
     links, axes = [], []
     for i in range(chain.n_joints):  # static unroll over joints (n is a shape), not over a batch
+        theta = chain.sign[i] * q[i] + chain.offset[i]
+        c_t, s_t = jnp.cos(theta), jnp.sin(theta)
+        c_a, s_a = jnp.cos(chain.alpha[i]), jnp.sin(chain.alpha[i])
         if chain.convention == "standard":  # A = Rz(theta) Tz(d) Tx(a) Rx(alpha)
             axes.append(f)
-            f = _rz(f, c_t[i], s_t[i])
-            f = f._replace(p=f.p + chain.d[i] * f.z + chain.a[i] * f.x)
-            f = _rx(f, c_a[i], s_a[i])
+            f = _rz(f, c_t, s_t)
+            f = f._replace(p=_add3(f.p, _scale3(f.z, chain.d[i]), _scale3(f.x, chain.a[i])))
+            f = _rx(f, c_a, s_a)
         else:  # modified (Craig): A = Rx(alpha) Tx(a) Rz(theta) Tz(d)
-            f = f._replace(p=f.p + chain.a[i] * f.x)
-            f = _rx(f, c_a[i], s_a[i])
+            f = f._replace(p=_add3(f.p, _scale3(f.x, chain.a[i])))
+            f = _rx(f, c_a, s_a)
             axes.append(f)
-            f = _rz(f, c_t[i], s_t[i])
-            f = f._replace(p=f.p + chain.d[i] * f.z)
+            f = _rz(f, c_t, s_t)
+            f = f._replace(p=_add3(f.p, _scale3(f.z, chain.d[i])))
         links.append(f)
-    return _Walk(links, axes, f.compose(chain.tool))
+    return Walk(links, axes, f.compose(chain.tool))
 
 
-def _jacobian_from_walk(chain: DHChain, w: _Walk) -> Float[Array, "6 n"]:
+def jacobian_columns(chain: DHChain, w: Walk) -> list[tuple]:
+    """Column i of the geometric Jacobian as 6 scalars (linear xyz, angular xyz)."""
     cols = []
     for i, ax in enumerate(w.axes):
-        lin = jnp.cross(ax.z, w.tcp.p - ax.p)
-        cols.append(chain.sign[i] * jnp.concatenate([lin, ax.z]))
-    return jnp.stack(cols, axis=-1)
+        lin = cross3(ax.z, tuple(w.tcp.p[k] - ax.p[k] for k in range(3)))
+        cols.append(tuple(chain.sign[i] * v for v in lin + ax.z))
+    return cols
 
 
-def _fk_single(chain: DHChain, q):
-    return _walk(chain, q).tcp.as_matrix()
+def _jacobian_entries(chain: DHChain, q) -> tuple:
+    cols = jacobian_columns(chain, walk(chain, q))
+    return tuple(cols[i][r] for r in range(6) for i in range(chain.n_joints))  # row-major (6, n)
 
 
-def _link_frames_single(chain: DHChain, q):
-    w = _walk(chain, q)
-    base = _identity_frame(q.dtype).as_matrix()
-    return jnp.stack([base] + [f.as_matrix() for f in w.links], axis=0)
+def _assemble_poses(rows12: tuple) -> Array:
+    """12 arrays (B,) of a 3 x 4 block, row-major -> (B, 4, 4)."""
+    zero, one = jnp.zeros_like(rows12[0]), jnp.ones_like(rows12[0])
+    return jnp.stack(rows12 + (zero, zero, zero, one), axis=-1).reshape(rows12[0].shape + (4, 4))
 
 
-def _jacobian_single(chain: DHChain, q):
-    return _jacobian_from_walk(chain, _walk(chain, q))
+def _flat(q: Array) -> tuple[Array, tuple[int, ...]]:
+    return q.reshape((-1, q.shape[-1])), q.shape[:-1]
 
 
-def _fk_and_jacobian_single(chain: DHChain, q):
-    w = _walk(chain, q)
-    return w.tcp.as_matrix(), _jacobian_from_walk(chain, w)
+@jax.jit
+def _fk_kernel(chain: DHChain, q):
+    qf, batch = _flat(q)
+    rows = jax.vmap(lambda q1: walk(chain, q1).tcp.rows12())(qf)
+    # Materialise the 12 scalars before the (B, 4, 4) concatenate (module docstring).
+    rows = jax.lax.optimization_barrier(rows)
+    return _assemble_poses(rows).reshape(batch + (4, 4))
 
 
-def batched(single):
-    """vmap a one-configuration kernel over any leading batch shape of q (..., n)."""
+@jax.jit
+def _link_frames_kernel(chain: DHChain, q):
+    qf, batch = _flat(q)
+    per_link = jax.vmap(
+        lambda q1: tuple(f.rows12() for f in [_identity_frame(q1.dtype)] + walk(chain, q1).links)
+    )(qf)
+    per_link = jax.lax.optimization_barrier(per_link)
+    frames = jnp.stack([_assemble_poses(r) for r in per_link], axis=1)
+    return frames.reshape(batch + frames.shape[1:])
 
-    def run(chain: DHChain, q):
-        batch = q.shape[:-1]
-        out = jax.vmap(single, in_axes=(None, 0))(chain, q.reshape((-1, q.shape[-1])))
-        return jax.tree.map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
-    return run
+@jax.jit
+def _jacobian_kernel(chain: DHChain, q):
+    qf, batch = _flat(q)
+    n = chain.n_joints
+    entries = jax.lax.optimization_barrier(jax.vmap(lambda q1: _jacobian_entries(chain, q1))(qf))
+    return jnp.stack(entries, axis=-1).reshape(batch + (6, n))
 
 
-_fk_kernel = jax.jit(batched(_fk_single))
-_link_frames_kernel = jax.jit(batched(_link_frames_single))
-_jacobian_kernel = jax.jit(batched(_jacobian_single))
-_fk_and_jacobian_kernel = jax.jit(batched(_fk_and_jacobian_single))
+@jax.jit
+def _fk_and_jacobian_kernel(chain: DHChain, q):
+    qf, batch = _flat(q)
+    n = chain.n_joints
+
+    def one(q1):
+        w = walk(chain, q1)
+        cols = jacobian_columns(chain, w)
+        return w.tcp.rows12(), tuple(cols[i][r] for r in range(6) for i in range(n))
+
+    rows, entries = jax.lax.optimization_barrier(jax.vmap(one)(qf))
+    T = _assemble_poses(rows).reshape(batch + (4, 4))
+    return T, jnp.stack(entries, axis=-1).reshape(batch + (6, n))
 
 
 def fk(chain: DHChain, q: Float[Array, "*batch n"]) -> Float[Array, "*batch 4 4"]:

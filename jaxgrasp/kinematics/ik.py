@@ -11,23 +11,27 @@ with mu shrinking after an accepted step and growing after a rejected one. The e
 damping (Sugihara, "Solvability-unconcerned inverse kinematics by the Levenberg-Marquardt
 method", 2011) gives Gauss-Newton's quadratic convergence near a solution and a short, safe step
 far from it or near a singularity; the accept test makes every iterate at least as good as the
-last; clipping keeps q inside the limits at every step. A target stops iterating once any of its
-seeds is within tolerance (the vmapped while loop runs until every target has stopped or
-``max_iters``), and the best seed is returned.
+last; clipping keeps q inside the limits at every step. A seed that stops making progress (a local
+minimum, often pinned at a joint limit) restarts from the next point of a Kronecker (golden
+ratio) sequence started at its random seed: deterministic, cheap, and well spread. A target stops
+iterating once any of its seeds is within tolerance (the vmapped while loop runs until every
+target has stopped or ``max_iters``); the best seed is returned.
 
-The 6x6 (n x n) normal equations are solved by an unrolled Cholesky factorisation written as
-elementwise arithmetic, so that one LM iteration of the whole batch fuses into a few GPU kernels
-instead of calling a batched LAPACK routine.
+Speed: the loop body is scalar code vmapped over targets and seeds (see ``fk.py``): the normal
+equations are built entry by entry and solved by an unrolled Cholesky factorisation, the rotation
+log map picks its pivot with ``where`` instead of an argmax, and the loop state is a tuple of
+scalars (no stacked (n,) vectors), so one LM iteration of the whole batch is a few fused
+elementwise kernels, with no batched ``dot`` or LAPACK call.
 
-Fixed joints (paper D fixes q4 = 0 and sets q6 from the object): their Jacobian columns are zeroed,
-so dq is exactly 0 for them and they keep the value from ``q_fixed``. Position-only targets zero
-the rotation rows of W.
+Fixed joints (paper D fixes q4 = 0 and sets q6 from the object) are left out of the normal
+equations, so they keep their ``q_fixed`` value exactly. Position-only targets zero the rotation
+rows of W.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import partial
+from functools import partial, reduce
 
 import jax
 import jax.numpy as jnp
@@ -37,7 +41,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.kinematics import se3
 from jaxgrasp.kinematics.chain import DHChain, check_q
-from jaxgrasp.kinematics.fk import _fk_and_jacobian_single, _fk_single
+from jaxgrasp.kinematics.fk import jacobian_columns, walk
 
 
 @struct.dataclass
@@ -47,7 +51,7 @@ class IKResult:
     Attributes:
       q: (..., n) best joint angles found [rad], always finite and inside the limits.
       pos_err: (...,) TCP position error at q [m].
-      rot_err: (...,) geodesic rotation error at q [rad] (0 weight in success if position_only).
+      rot_err: (...,) geodesic rotation error at q [rad] (not part of success if position_only).
       success: (...,) pos_err <= pos_tol, rot_err <= rot_tol (unless position_only), q inside the
         limits and the target finite.
       iterations: (...,) LM iterations spent on the target.
@@ -60,30 +64,58 @@ class IKResult:
     iterations: Int[Array, "*batch"]
 
 
-def _spd_solve(A: Float[Array, "n n"], b: Float[Array, n]) -> Float[Array, n]:
-    """Solve A x = b for symmetric positive definite A by an unrolled Cholesky factorisation.
-
-    n is static and small (6-7): unrolling turns the solve into O(n^3 / 6) scalar multiply-adds that
-    XLA fuses with the rest of the iteration. Pivots are floored so that a singular A (only
-    possible if the damping underflows) gives a finite, if poor, step instead of NaN.
-    """
-    n = A.shape[-1]
-    tiny = jnp.asarray(1e-30 if A.dtype == jnp.float64 else 1e-20, A.dtype)
+def _spd_solve(A: list[list], b: list) -> list:
+    """Solve A x = b, A symmetric positive definite (nested lists of scalars), by an unrolled
+    Cholesky factorisation: O(n^3 / 6) scalar multiply-adds that fuse with the rest of the step.
+    Pivots are floored so that a (numerically) singular A gives a finite step instead of NaN."""
+    n = len(b)
+    tiny = 1e-30 if b[0].dtype == jnp.float64 else 1e-20
     L = [[None] * n for _ in range(n)]
     for j in range(n):
-        s = A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), jnp.zeros((), A.dtype))
+        s = A[j][j] - sum(L[j][k] * L[j][k] for k in range(j))
         L[j][j] = jnp.sqrt(jnp.maximum(s, tiny))
         for i in range(j + 1, n):
-            s_ij = A[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), jnp.zeros((), A.dtype))
-            L[i][j] = s_ij / L[j][j]
+            L[i][j] = (A[i][j] - sum(L[i][k] * L[j][k] for k in range(j))) / L[j][j]
     y = []
     for i in range(n):
-        y.append((b[i] - sum((L[i][k] * y[k] for k in range(i)), jnp.zeros((), A.dtype))) / L[i][i])
+        y.append((b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i])
     x = [None] * n
     for i in reversed(range(n)):
-        acc = sum((L[k][i] * x[k] for k in range(i + 1, n)), jnp.zeros((), A.dtype))
-        x[i] = (y[i] - acc) / L[i][i]
-    return jnp.stack(x)
+        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
+    return x
+
+
+def _rotation_log(m: list[list]) -> tuple:
+    """Rotation vector of a 3x3 rotation given as nested scalars: Shepperd's quaternion with the
+    pivot chosen by ``where`` (no argmax, so it fuses), then 2 atan2(|v|, w) v / |v|."""
+    tr = m[0][0] + m[1][1] + m[2][2]
+    piv = (
+        1.0 + tr,
+        1.0 + m[0][0] - m[1][1] - m[2][2],
+        1.0 - m[0][0] + m[1][1] - m[2][2],
+        1.0 - m[0][0] - m[1][1] + m[2][2],
+    )
+    a, b, c = m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1]  # 4w(x, y, z)
+    d, e, f = m[0][1] + m[1][0], m[0][2] + m[2][0], m[1][2] + m[2][1]  # 4(xy, xz, yz)
+    cand = ((piv[0], a, b, c), (a, piv[1], d, e), (b, d, piv[2], f), (c, e, f, piv[3]))
+    use0 = (piv[0] >= piv[1]) & (piv[0] >= piv[2]) & (piv[0] >= piv[3])
+    use1 = (piv[1] >= piv[2]) & (piv[1] >= piv[3])
+    use2 = piv[2] >= piv[3]
+    qv = [
+        jnp.where(
+            use0, cand[0][k], jnp.where(use1, cand[1][k], jnp.where(use2, cand[2][k], cand[3][k]))
+        )
+        for k in range(4)
+    ]
+    # The chosen pivot is >= 1 (the four sum to 4), so the norm is never 0.
+    inv = jax.lax.rsqrt(sum(v * v for v in qv))
+    sgn = jnp.where(qv[0] < 0.0, -inv, inv)  # hemisphere w >= 0: angle in [0, pi]
+    w, x, y, z = (v * sgn for v in qv)
+    s_sq = x * x + y * y + z * z
+    small = s_sq < 1e-12
+    s = jnp.sqrt(jnp.where(small, 1.0, s_sq))
+    scale = jnp.where(small, 2.0 / jnp.maximum(w, 0.5), 2.0 * jnp.arctan2(s, w) / s)
+    return (x * scale, y * scale, z * scale)
 
 
 class _Options(struct.PyTreeNode):
@@ -95,166 +127,156 @@ class _Options(struct.PyTreeNode):
     free: tuple[bool, ...] = struct.field(pytree_node=False)
 
 
-def _solve_one(
-    chain: DHChain,
-    T_target,
-    key,
-    q_fixed,
-    pos_tol,
-    rot_tol,
-    rot_weight,
-    lambda_min,
-    max_step,
-    opts: _Options,
-    q_init=None,
-):
-    """LM from ``num_seeds`` parallel seeds towards one target (4, 4), restarting stalled seeds.
+_PROGRESS = 0.9  # an iteration "progresses" if it cuts the squared error by 10% or more
+_STALL = 6  # iterations without progress before a seed is restarted
+# Kronecker sequence steps (fractional parts of square roots of primes): restart k of a seed
+# starts at frac(u0 + k * _KRONECKER) in the unit cube of joint ranges.
+_KRONECKER = tuple(float(np.sqrt(p) % 1.0) for p in (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37))
 
-    Returns the best configuration seen (a converged one if any), its errors, success and the
-    number of iterations.
+
+def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _Options):
+    """LM from ``num_seeds`` parallel seeds towards one target (4, 4).
+
+    Returns (q (n,), pos_err, rot_err, success, iterations) for the best seed.
     """
+    pos_tol, rot_tol, rot_weight, lambda_min, max_step = tols
     dtype = T_target.dtype
     n, S = chain.n_joints, opts.num_seeds
-    free = jnp.asarray(opts.free)
+    if n > len(_KRONECKER):
+        raise ValueError(f"ik supports chains of up to {len(_KRONECKER)} joints, got {n}")
+    free = [i for i in range(n) if opts.free[i]]
     target_ok = jnp.all(jnp.isfinite(T_target))
     # A non-finite target is replaced by a harmless one so that the iterates stay finite; it can
     # never count as a success.
     T_t = jnp.where(target_ok, T_target, jnp.eye(4, dtype=dtype))
+    R_t = [[T_t[r, c] for c in range(3)] for r in range(3)]
+    p_t = [T_t[r, 3] for r in range(3)]
     w_rot = jnp.zeros((), dtype) if opts.position_only else rot_weight
-    W = jnp.stack([jnp.ones((), dtype)] * 3 + [w_rot] * 3)
-    lo, hi = chain.lower, chain.upper
+    W = (1.0, 1.0, 1.0, w_rot, w_rot, w_rot)
+    lo = [chain.lower[i] for i in range(n)]
+    hi = [chain.upper[i] for i in range(n)]
+    q_fixed = [jnp.clip(q_fixed[i], lo[i], hi[i]) for i in range(n)]
 
-    def random_seeds(k):
-        q = lo + jax.random.uniform(k, (S, n), dtype=dtype) * (hi - lo)
-        return jnp.where(free, q, jnp.clip(q_fixed, lo, hi))
+    def weighted_error(w):  # Walk -> 6 scalars
+        cols = (w.tcp.x, w.tcp.y, w.tcp.z)
+        R_err = [
+            [sum(R_t[r][k] * cols[k][c] for k in range(3)) for c in range(3)] for r in range(3)
+        ]
+        e_rot = (0.0, 0.0, 0.0) if opts.position_only else _rotation_log(R_err)
+        e = [p_t[k] - w.tcp.p[k] for k in range(3)] + list(e_rot)
+        return [e[r] * W[r] for r in range(6)]
 
-    def weighted_error(q):  # (n,) -> (6,)
-        return se3.pose_error_vector(T_t, _fk_single(chain, q)) * W
-
-    def converged(e_w):  # tolerances apply to the unweighted position / rotation parts
-        ok = se3.safe_norm(e_w[:3]) <= pos_tol
+    def converged(e_w):
+        ok = e_w[0] ** 2 + e_w[1] ** 2 + e_w[2] ** 2 <= pos_tol**2
         if not opts.position_only:
-            ok &= se3.safe_norm(e_w[3:]) <= rot_tol * w_rot
+            ok &= e_w[3] ** 2 + e_w[4] ** 2 + e_w[5] ** 2 <= (rot_tol * w_rot) ** 2
         return ok
 
-    def lm_step(q, mu):
-        T, J = _fk_and_jacobian_single(chain, q)
-        e_w = se3.pose_error_vector(T_t, T) * W
-        cost = jnp.sum(e_w * e_w)
-        J_w = J * W[:, None] * free[None, :]
-        lam = mu * cost + lambda_min
-        A = J_w.T @ J_w + lam * jnp.eye(n, dtype=dtype)
-        dq = _spd_solve(A, J_w.T @ e_w)
-        # Cap the step: the linearisation is not trusted over more than max_step rad per joint.
-        dq = dq * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dq)) + 1e-12))
-        dq = jnp.where(jnp.isfinite(dq), dq, 0.0)
-        q_new = jnp.clip(q + dq, lo, hi)
-        e_new = weighted_error(q_new)
-        cost_new = jnp.sum(e_new * e_new)
-        better = cost_new < cost
-        progress = cost_new < _PROGRESS * cost
-        return (
-            jnp.where(better, q_new, q),
-            jnp.where(better, mu * 0.5, mu * 4.0),
-            jnp.where(better, cost_new, cost),
-            jnp.where(better, converged(e_new), converged(e_w)),
-            progress,
+    def sq(e_w):
+        return sum(v * v for v in e_w)
+
+    def kronecker(u0, restarts):  # the seed's restart point in q, as a tuple of n scalars
+        return tuple(
+            lo[i] + jnp.mod(u0[i] + restarts * _KRONECKER[i], 1.0) * (hi[i] - lo[i])
+            if opts.free[i]
+            else q_fixed[i]
+            for i in range(n)
         )
 
     def rank(cost, ok):  # converged first, then by cost
         return jnp.where(ok, cost, cost + 1e6)
 
-    def keep_best(best, q, cost, ok):
-        i = jnp.argmin(rank(cost, ok))
-        take = rank(cost[i], ok[i]) < rank(best[1], best[2])
-        return (
-            jnp.where(take, q[i], best[0]),
-            jnp.where(take, cost[i], best[1]),
-            jnp.where(take, ok[i], best[2]),
-        )
-
-    k_seed, k_restart = jax.random.split(key)
-    q0 = random_seeds(k_seed)
-    if q_init is not None:
-        q0 = q0.at[0].set(jnp.where(free, q_init, q_fixed))
-    q0 = jnp.clip(q0, lo, hi)
-    e0 = jax.vmap(weighted_error)(q0)
-    inf = jnp.asarray(jnp.inf, dtype)
-    best0 = keep_best(
-        (q0[0], inf, jnp.zeros((), bool)), q0, jnp.sum(e0 * e0, -1), jax.vmap(converged)(e0)
-    )
-    zeros_s = jnp.zeros((S,), jnp.int32)
-
-    def cond(state):
-        it, _, _, _, best = state
-        return (it < opts.max_iters) & ~best[2]
-
-    def body(state):
-        it, q, mu, stall, best = state
-        q, mu, cost, ok, progress = jax.vmap(lm_step)(q, mu)
-        best = keep_best(best, q, cost, ok)
-        # A seed that has not cut its error by 10% for `_STALL` iterations sits in a local minimum
-        # (often pinned at a joint limit): restart it from a fresh random configuration.
+    def lane_step(lane, u0):
+        """One LM iteration of one seed; `lane` = (q, mu, stall, restarts, best_q, best_cost,
+        best_ok) with q and best_q tuples of n scalars."""
+        q, mu, stall, restarts, best_q, best_cost, best_ok = lane
+        w = walk(chain, q)
+        e_w = weighted_error(w)
+        cost = sq(e_w)
+        J = jacobian_columns(chain, w)
+        Jw = {i: [J[i][r] * W[r] for r in range(6)] for i in free}
+        lam = mu * cost + lambda_min
+        A = [
+            [sum(Jw[a][r] * Jw[b][r] for r in range(6)) + (lam if a == b else 0.0) for b in free]
+            for a in free
+        ]
+        g = [sum(Jw[a][r] * e_w[r] for r in range(6)) for a in free]
+        dq = _spd_solve(A, g)
+        # Cap the step: the linearisation is not trusted over more than max_step rad per joint.
+        biggest = reduce(jnp.maximum, [jnp.abs(v) for v in dq])
+        shrink = jnp.minimum(1.0, max_step / (biggest + 1e-12))
+        dq = [jnp.where(jnp.isfinite(v), v * shrink, 0.0) for v in dq]
+        q_new = list(q)
+        for k, i in enumerate(free):
+            q_new[i] = jnp.clip(q[i] + dq[k], lo[i], hi[i])
+        e_new = weighted_error(walk(chain, q_new))
+        cost_new = sq(e_new)
+        better = cost_new < cost
+        progress = cost_new < _PROGRESS * cost
+        q = tuple(jnp.where(better, a, b) for a, b in zip(q_new, q, strict=True))
+        cost = jnp.where(better, cost_new, cost)
+        ok = jnp.where(better, converged(e_new), converged(e_w))
+        mu = jnp.where(better, mu * 0.5, mu * 4.0)
+        take = rank(cost, ok) < rank(best_cost, best_ok)
+        best_q = tuple(jnp.where(take, a, b) for a, b in zip(q, best_q, strict=True))
+        best_cost = jnp.where(take, cost, best_cost)
+        best_ok = best_ok | ok
+        # A seed that has not cut its error by 10% for _STALL iterations restarts.
         stall = jnp.where(progress, 0, stall + 1)
         restart = stall >= _STALL
-        fresh = random_seeds(jax.random.fold_in(k_restart, it))
-        q = jnp.where(restart[:, None], fresh, q)
+        restarts = jnp.where(restart, restarts + 1, restarts)
+        fresh = kronecker(u0, restarts)
+        q = tuple(jnp.where(restart, a, b) for a, b in zip(fresh, q, strict=True))
         mu = jnp.where(restart, 1.0, mu)
         stall = jnp.where(restart, 0, stall)
-        return it + 1, q, mu, stall, best
+        return q, mu, stall, restarts, best_q, best_cost, best_ok
 
-    state0 = (jnp.zeros((), jnp.int32), q0, jnp.ones((S,), dtype), zeros_s, best0)
-    it, _, _, _, (q_best, _, _) = jax.lax.while_loop(cond, body, state0)
-    pos_err, rot_err = se3.pose_error(T_t, _fk_single(chain, q_best))
-    in_limits = jnp.all((q_best >= lo) & (q_best <= hi))
+    u0 = jax.random.uniform(key, (S, n), dtype=dtype)
+    u0 = tuple(u0[:, i] for i in range(n))
+    q0 = kronecker(u0, jnp.zeros((S,), dtype))
+    if q_init is not None:  # seed 0 starts at the user's guess
+        seed0 = jnp.arange(S) == 0
+        q0 = tuple(jnp.where(seed0, q_init[i], q0[i]) if opts.free[i] else q0[i] for i in range(n))
+    q0 = tuple(jnp.broadcast_to(jnp.clip(v, lo[i], hi[i]), (S,)) for i, v in enumerate(q0))
+    e0 = jax.vmap(lambda q: weighted_error(walk(chain, q)))(q0)
+    ones = jnp.ones((S,), dtype)
+    zeros_i = jnp.zeros((S,), jnp.int32)
+    lanes0 = (q0, ones, zeros_i, jnp.zeros((S,), dtype), q0, sq(e0), converged(e0))
+
+    def cond(state):
+        it, lanes = state
+        return (it < opts.max_iters) & ~jnp.any(lanes[6])
+
+    def body(state):
+        it, lanes = state
+        return it + 1, jax.vmap(lane_step)(lanes, u0)
+
+    it, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), lanes0))
+    _, _, _, _, best_q, best_cost, best_ok = lanes
+    best = jnp.argmin(rank(best_cost, best_ok))
+    q_best = jnp.stack([v[best] for v in best_q])
+    w = walk(chain, q_best)
+    T = jnp.stack(w.tcp.rows12()).reshape(3, 4)
+    pos_err = se3.safe_norm(T_t[:3, 3] - T[:, 3])
+    rot_err = se3.rotation_angle(T_t[:3, :3], T[:, :3])
+    in_limits = jnp.all((q_best >= chain.lower) & (q_best <= chain.upper))
     success = (pos_err <= pos_tol) & in_limits & target_ok
     if not opts.position_only:
         success &= rot_err <= rot_tol
     return q_best, pos_err, rot_err, success, it
 
 
-_PROGRESS = 0.9  # an iteration "progresses" if it cuts the squared error by 10% or more
-_STALL = 6  # iterations without progress before a seed is restarted
-
-
 @partial(jax.jit, static_argnames=("opts",))
-def _ik_kernel(
-    chain,
-    T_target,
-    q_init,
-    q_fixed,
-    key,
-    pos_tol,
-    rot_tol,
-    rot_weight,
-    lambda_min,
-    max_step,
-    opts: _Options,
-):
+def _ik_kernel(chain, T_target, q_init, q_fixed, key, tols, opts: _Options):
     batch = T_target.shape[:-2]
     n = chain.n_joints
     T_flat = T_target.reshape((-1, 4, 4))
     B = T_flat.shape[0]
     keys = jax.random.split(key, B)
     q_fixed_flat = jnp.broadcast_to(q_fixed, batch + (n,)).reshape(B, n)
-    solve = partial(
-        _solve_one,
-        chain,
-        pos_tol=pos_tol,
-        rot_tol=rot_tol,
-        rot_weight=rot_weight,
-        lambda_min=lambda_min,
-        max_step=max_step,
-        opts=opts,
-    )
-    if q_init is None:
-        out = jax.vmap(solve)(T_flat, keys, q_fixed_flat)
-    else:
-        q_init_flat = jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
-        out = jax.vmap(lambda T, k, qf, qi: solve(T, k, qf, q_init=qi))(
-            T_flat, keys, q_fixed_flat, q_init_flat
-        )
-    q, pos_err, rot_err, success, it = out
+    q_init_flat = None if q_init is None else jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
+    solve = partial(_solve_target, chain, tols=tols, opts=opts)
+    q, pos_err, rot_err, success, it = jax.vmap(solve)(T_flat, keys, q_fixed_flat, q_init_flat)
     return IKResult(
         q=q.reshape(batch + (n,)),
         pos_err=pos_err.reshape(batch),
@@ -376,4 +398,4 @@ def ik(
             (max_step, "max_step"),
         )
     ]
-    return _ik_kernel(chain, T_target, q_init, q_fixed, key, *scalars, opts=opts)
+    return _ik_kernel(chain, T_target, q_init, q_fixed, key, tuple(scalars), opts=opts)

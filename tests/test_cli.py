@@ -1,0 +1,60 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from jaxgrasp import cli
+
+
+def test_help_on_every_subcommand():
+    for argv in (
+        ["--help"],
+        ["info", "--help"],
+        ["bench", "--help"],
+        ["bench", "kinematics", "--help"],
+    ):
+        out = subprocess.run(
+            [sys.executable, "-m", "jaxgrasp.cli", *argv], capture_output=True, text=True
+        )
+        assert out.returncode == 0 and "usage: jaxgrasp" in out.stdout
+
+
+def test_info_lists_robots(capsys):
+    assert cli.main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "JAX devices: cpu" in out
+    for name in ("edo", "prbt6", "fanuc_m10ia", "melfa_rv3sd", "ur5e"):
+        assert name in out
+
+
+def test_bench_writes_json(tmp_path, capsys):
+    out = tmp_path / "b.json"
+    argv = [
+        "bench",
+        "kinematics",
+        "--no-anchors",
+        "--no-progress",
+        "--fk-batches",
+        "64",
+        "--ik-batches",
+        "16",
+        "--repeats",
+        "1",
+        "--ik-success",
+        "8",
+        "--out",
+        str(out),
+    ]
+    assert cli.main(argv) == 0
+    result = json.loads(out.read_text())
+    ops = {(r["op"], r["impl"]) for r in result["rows"]}
+    assert ops == {("fk", "jaxgrasp"), ("jacobian", "jaxgrasp"), ("ik", "jaxgrasp")}
+    assert all(r["per_s"] > 0 for r in result["rows"])
+    assert len(result["ik_success"]) == 5 and "| edo |" in capsys.readouterr().out
+
+
+def test_bad_arguments():
+    with pytest.raises(SystemExit):
+        cli.main(["bench", "kinematics", "--fk-batches", "ten"])
+    assert cli.main(["bench", "kinematics", "--robot", "kuka"]) == 2
