@@ -204,6 +204,8 @@ def run(
                 success=float(jnp.mean(r.success)),
                 tolerance="0.1 mm / 0.001 rad",
                 mean_iterations=float(jnp.mean(r.iterations)),
+                # the batched loop runs until its slowest target: time / this = one iteration
+                loop_iterations=int(jnp.max(r.iterations)),
             )
             if anchors and pk_mod and batch <= pk_ik_max_batch:
                 pk, torch, pk_chain = pk_mod
