@@ -13,3 +13,5 @@ python3 -c "import jax, flax, mujoco, torch; print('jax', jax.__version__, jax.d
 python3 -m jaxgrasp.cli bench kinematics --no-progress --ik-success 10000 \
   --out "$out/bench_kinematics_gpu.json" 2>&1 | grep -v "import warp\|import mujoco_warp" \
   | tee "$out/bench_kinematics_gpu.md"
+python3 experiments/device/fk_breakdown.py 2>&1 | grep -v "import warp\|import mujoco_warp" \
+  | tee "$out/fk_breakdown_gpu.txt"

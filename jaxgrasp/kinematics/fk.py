@@ -128,18 +128,10 @@ def _jacobian_entries(chain: DHChain, q) -> tuple:
     return tuple(cols[i][r] for r in range(6) for i in range(chain.n_joints))  # row-major (6, n)
 
 
-def _interleave(columns: tuple) -> Array:
-    """k arrays (B,) -> (B, k). Stacked along a new *leading* axis (k contiguous copies) and then
-    transposed: XLA emits a tiled shared-memory transpose for that, which on an H100 was faster
-    than a concatenate along the minor axis (1.26 vs 1.30 ms for 16 x 1e7 floats, and much
-    faster for the Jacobian's 36)."""
-    return jnp.stack(columns, axis=0).T
-
-
 def _assemble_poses(rows12: tuple) -> Array:
     """12 arrays (B,) of a 3 x 4 block, row-major -> (B, 4, 4)."""
     zero, one = jnp.zeros_like(rows12[0]), jnp.ones_like(rows12[0])
-    return _interleave(rows12 + (zero, zero, zero, one)).reshape(rows12[0].shape + (4, 4))
+    return jnp.stack(rows12 + (zero, zero, zero, one), axis=-1).reshape(rows12[0].shape + (4, 4))
 
 
 def _flat(q: Array) -> tuple[Array, tuple[int, ...]]:
@@ -171,7 +163,7 @@ def _jacobian_kernel(chain: DHChain, q):
     qf, batch = _flat(q)
     n = chain.n_joints
     entries = jax.lax.optimization_barrier(jax.vmap(lambda q1: _jacobian_entries(chain, q1))(qf))
-    return _interleave(entries).reshape(batch + (6, n))
+    return jnp.stack(entries, axis=-1).reshape(batch + (6, n))
 
 
 @jax.jit
@@ -186,7 +178,7 @@ def _fk_and_jacobian_kernel(chain: DHChain, q):
 
     rows, entries = jax.lax.optimization_barrier(jax.vmap(one)(qf))
     T = _assemble_poses(rows).reshape(batch + (4, 4))
-    return T, _interleave(entries).reshape(batch + (6, n))
+    return T, jnp.stack(entries, axis=-1).reshape(batch + (6, n))
 
 
 def fk(chain: DHChain, q: Float[Array, "*batch n"]) -> Float[Array, "*batch 4 4"]:
