@@ -23,7 +23,7 @@ from jaxgrasp.kinematics import (
 
 __version__ = "0.1.0"
 
-_LAZY = ("sim", "bench")
+_LAZY = ("sim", "bench", "learning")
 
 __all__ = [
     "DHChain",
@@ -35,6 +35,7 @@ __all__ = [
     "fk_and_jacobian",
     "ik",
     "jacobian",
+    "learning",
     "link_frames",
     "robots",
     "se3",

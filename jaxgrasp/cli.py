@@ -1,4 +1,4 @@
-"""The ``jaxgrasp`` command: ``info`` and ``bench`` (later issues add ``reproduce`` and ``sweep``).
+"""The ``jaxgrasp`` command: ``info``, ``reproduce`` and ``bench``.
 
 Thin by design: argument parsing here, the work in library modules that tests import.
 """
@@ -85,6 +85,41 @@ def _bench_kinematics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    import importlib
+
+    from jaxgrasp import config as config_lib
+    from jaxgrasp.experiments import CONFIG_DIR, REPRODUCTIONS
+
+    if args.list or args.name is None:
+        for name, (_, cfg_file, what) in REPRODUCTIONS.items():
+            print(f"{name:12s} {what} (default config configs/{cfg_file})")
+        return 0
+    if args.name not in REPRODUCTIONS:
+        print(
+            f"error: reproduction must be one of {list(REPRODUCTIONS)}, got {args.name!r}",
+            file=sys.stderr,
+        )
+        return 2
+    module_name, cfg_file, _ = REPRODUCTIONS[args.name]
+    module = importlib.import_module(module_name)
+    path = args.config or str(CONFIG_DIR / cfg_file)
+    try:
+        cfg = config_lib.load(path, module.Config, args.set or [])
+        if args.quick:
+            cfg = config_lib.load(path, module.Config, list(cfg.quick) + list(args.set or []))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    out = args.out or f"out/{args.name}{'-quick' if args.quick else ''}"
+    result = module.run(cfg, out, progress=not args.no_progress)
+    print(f"\n{len(result['rows'])} rows; wrote {out}/results.json, {out}/report.md")
+    for r in result["rows"]:
+        paper = "" if r["paper"] is None else f" (paper {r['paper']:g})"
+        print(f"  {r['metric']}: {r['ours']:.4g} {r['unit']}{paper}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxgrasp", description="Differentiable robot kinematics and grasping research in JAX."
@@ -92,6 +127,26 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p_info = sub.add_parser("info", help="versions, JAX devices and the registered robots")
     p_info.set_defaults(func=_info)
+    p_rep = sub.add_parser("reproduce", help="reproduce a paper's experiment from a YAML config")
+    p_rep.add_argument("name", nargs="?", help="which reproduction (see --list)")
+    p_rep.add_argument("--list", action="store_true", help="list the reproductions")
+    p_rep.add_argument(
+        "--config", help="YAML config (default: the reproduction's file in configs/)"
+    )
+    p_rep.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. --set train.epochs=200 (repeatable)",
+    )
+    p_rep.add_argument(
+        "--quick",
+        action="store_true",
+        help="the config's quick setting: a small real run for the CPU",
+    )
+    p_rep.add_argument("--out", help="output folder (default out/NAME[-quick])")
+    p_rep.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p_rep.set_defaults(func=_reproduce)
     p_bench = sub.add_parser("bench", help="benchmarks against anchor libraries (table + JSON)")
     bench_sub = p_bench.add_subparsers(dest="benchmark", required=True)
     p_kin = bench_sub.add_parser(

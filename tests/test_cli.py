@@ -58,3 +58,27 @@ def test_bad_arguments():
     with pytest.raises(SystemExit):
         cli.main(["bench", "kinematics", "--fk-batches", "ten"])
     assert cli.main(["bench", "kinematics", "--robot", "kuka"]) == 2
+
+
+def test_reproduce_list_and_bad_config(tmp_path, capsys):
+    assert cli.main(["reproduce", "--list"]) == 0
+    assert "ik-mlp" in capsys.readouterr().out
+    assert cli.main(["reproduce", "nope"]) == 2
+    assert cli.main(["reproduce", "ik-mlp", "--set", "train.epoch=3"]) == 2
+    assert "unknown key 'train.epoch'" in capsys.readouterr().err
+
+
+def test_reproduce_ik_mlp_tiny_run(tmp_path):
+    """End to end: results.json rows, report.md and PNGs (a tiny real training run)."""
+    out = tmp_path / "run"
+    argv = ["reproduce", "ik-mlp", "--no-progress", "--out", str(out), "--set", "train.epochs=2",
+            "--set", "data.n_samples=600", "--set", "seeds=[0, 1]", "--set", "refine_steps=[1]",
+            "--set", "models=[{name: tiny, depth: 2, width: 8}]"]
+    assert cli.main(argv) == 0
+    result = json.loads((out / "results.json").read_text())
+    assert {"metric", "unit", "paper", "ours"} <= set(result["rows"][0])
+    assert result["seeds"] == [0, 1] and result["setting"].startswith("simulated")
+    assert all(isinstance(r["ours"], float) for r in result["rows"])
+    assert (out / "report.md").read_text().startswith("# Paper D")
+    for fig in result["figures"]:
+        assert (out / fig).read_bytes()[:4] == b"\x89PNG"

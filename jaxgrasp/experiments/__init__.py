@@ -1,0 +1,18 @@
+"""Paper reproductions behind ``jaxgrasp reproduce``: one module per paper table, config in,
+report out. (They live in the package so that the installed command can import them; configs
+are the YAML files of the repository's ``configs/``.)"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+
+# name -> (module, default config file, what it reproduces)
+REPRODUCTIONS = {
+    "ik-mlp": (
+        "jaxgrasp.experiments.ik_mlp",
+        "ik_mlp_paper.yaml",
+        "paper D, Table 3 + Fig. 10: self-supervised IK MLP (residual vs plain)",
+    ),
+}

@@ -1,0 +1,110 @@
+"""What every reproduction writes: results.json (rows of metric / unit / paper / ours, the resolved
+config, seeds, versions, device, the simulated setting), report.md and PNG figures."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import jax
+import numpy as np
+
+
+def row(metric: str, unit: str, paper: float | None, ours: float) -> dict:
+    if not np.isfinite(ours):
+        raise FloatingPointError(f"measured value of {metric!r} is not finite: {ours}")
+    return {"metric": metric, "unit": unit, "paper": paper, "ours": float(ours)}
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.floating | np.integer):
+        return x.item()
+    return x
+
+
+def results_document(name: str, cfg, rows: list[dict], *, setting: str, extra: dict) -> dict:
+    from jaxgrasp.bench.kinematics import versions
+
+    d = jax.devices()[0]
+    return _plain(
+        {
+            "reproduction": name,
+            "setting": setting,
+            "rows": rows,
+            "config": dataclasses.asdict(cfg),
+            "seeds": list(getattr(cfg, "seeds", [])),
+            "versions": versions(),
+            "device": f"{d.platform}: {getattr(d, 'device_kind', '')}",
+            **extra,
+        }
+    )
+
+
+def write_results(out: Path, result: dict, *, title: str) -> None:
+    """results.json and report.md, each written atomically."""
+    _atomic_write(out / "results.json", json.dumps(result, indent=2))
+    lines = [
+        f"# {title}",
+        "",
+        f"Setting: {result['setting']}.",
+        "",
+        f"Device: {result['device']}; seeds {result['seeds']}.",
+        "",
+        "| metric | unit | paper | ours |",
+        "|---|---|---:|---:|",
+    ]
+    for r in result["rows"]:
+        paper = "" if r["paper"] is None else f"{r['paper']:g}"
+        lines.append(f"| {r['metric']} | {r['unit']} | {paper} | {r['ours']:.4g} |")
+    for fig in result.get("figures", []):
+        lines += ["", f"![{fig}]({fig})"]
+    _atomic_write(out / "report.md", "\n".join(lines) + "\n")
+
+
+def plot_curves(out: Path, curves: dict[str, dict[str, np.ndarray]]) -> list[str]:
+    """Fig. 10 style: training loss and test position error per epoch, one line per model
+    (mean over seeds, band = min..max). Returns the PNG file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    for key, ylabel, fname in (
+        ("train_loss", "training loss (eq. 5)", "fig10_loss.png"),
+        ("test_pos_mm", "test position error [mm]", "test_position_error.png"),
+    ):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for model, c in curves.items():
+            y = c[key]
+            epochs = np.arange(1, y.shape[1] + 1)
+            ax.plot(epochs, y.mean(0), label=model)
+            ax.fill_between(epochs, y.min(0), y.max(0), alpha=0.2)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel(ylabel)
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        tmp = out / f".tmp-{fname}"
+        fig.savefig(tmp, dpi=120, format="png")
+        plt.close(fig)
+        os.replace(tmp, out / fname)
+        names.append(fname)
+    return names

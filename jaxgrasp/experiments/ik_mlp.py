@@ -1,0 +1,271 @@
+"""Reproduction of paper D's Table 3 and Fig. 10: the self-supervised IK MLP (simulated: poses
+come from our e.DO forward kinematics, not from the real robot).
+
+Config in (``configs/ik_mlp_*.yaml``), report out: results.json (rows of metric / unit / paper /
+ours, plus the resolved config, seeds, versions and device), report.md and PNG figures. Beyond the
+paper: median and 95th percentile errors, and LM refinement of the MLP's prediction (``jg.ik``
+seeded by the MLP against random seeds, k steps).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import jaxgrasp as jg
+from jaxgrasp.experiments import common
+from jaxgrasp.learning import IKMLP, Trainer, TrainSettings, ik_mlp
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    fixed_joints: dict = dataclasses.field(default_factory=lambda: {3: 0.0, 5: 0.0})
+    cube_lo: list[float] = dataclasses.field(default_factory=lambda: [-0.5, -0.5, 0.0])
+    cube_hi: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.5, 1.0])
+    orientation_axis: str = "z"
+
+
+@dataclasses.dataclass(frozen=True)
+class DataConfig:
+    n_samples: int = 8000
+    train_fraction: float = 0.6
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelConfig:
+    name: str
+    depth: int = 5
+    width: int = 81
+    residual: bool = True
+    activation: str = "sine"
+    sine_omega: float = 1.0
+    paper_pos_mm: float | None = None  # Table 3
+    paper_rot_deg: float | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 300
+    batch_size: int = 256
+    learning_rate: float = 3e-3
+    final_lr_fraction: float = 0.01
+    streaming: bool = False
+    steps_per_epoch: int = 50
+    checkpoint_every: int = 50
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    experiment: str
+    robot: str = "edo"
+    task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    models: list[ModelConfig] = dataclasses.field(default_factory=list)
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2])
+    refine_steps: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 5])
+    quick: list[str] = dataclasses.field(default_factory=list)  # overrides applied by --quick
+
+    def __post_init__(self):
+        if self.experiment != "ik-mlp":
+            raise ValueError(
+                f"experiment must be 'ik-mlp' for this reproduction, got {self.experiment!r}"
+            )
+        if not self.models:
+            raise ValueError("models must list at least one model")
+        if not self.seeds:
+            raise ValueError("seeds must list at least one seed")
+        if not 0 < self.data.train_fraction < 1:
+            raise ValueError(
+                f"data.train_fraction must be in (0, 1), got {self.data.train_fraction}"
+            )
+        for m in self.models:
+            if m.activation not in ik_mlp.ACTIVATIONS:
+                raise ValueError(
+                    f"models[{m.name}].activation must be one of "
+                    f"{list(ik_mlp.ACTIVATIONS)}, got {m.activation!r}"
+                )
+
+
+PAPER_REAL_ROBOT = {"pos_mm": 15.0, "rot_deg": 1.5}  # paper D, real e.DO, residual MLP
+
+
+def _percentiles(x: np.ndarray) -> dict:
+    return {
+        "mean": float(np.mean(x)),
+        "median": float(np.median(x)),
+        "p95": float(np.percentile(x, 95)),
+    }
+
+
+def _setting(cfg: Config) -> str:
+    fixed = ", ".join(f"q{int(i) + 1} = {float(v):g}" for i, v in cfg.task.fixed_joints.items())
+    return (
+        f"simulated: poses from jg.fk of the {cfg.robot} chain (for edo: paper D's e.DO with the "
+        f"132 mm TCP), q uniform in the limits with {fixed or 'no joint'} fixed, kept inside the "
+        f"cube {cfg.task.cube_lo}..{cfg.task.cube_hi} m; {cfg.data.n_samples} poses, "
+        f"{cfg.data.train_fraction:.0%} train; orientation vector = TCP "
+        f"{cfg.task.orientation_axis} axis; {'streamed' if cfg.train.streaming else 'fixed'} "
+        f"training poses"
+    )
+
+
+def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
+    """Run every model x seed of the config, write results.json, report.md and figures."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    chain = jg.robots.load(cfg.robot)
+    task = ik_mlp.make_task(
+        chain,
+        fixed_joints={int(k): float(v) for k, v in cfg.task.fixed_joints.items()},
+        cube_lo=cfg.task.cube_lo,
+        cube_hi=cfg.task.cube_hi,
+        orientation_axis=cfg.task.orientation_axis,
+    )
+    q_all, X_all, o_all = ik_mlp.dataset(task, jax.random.key(cfg.data.seed), cfg.data.n_samples)
+    n_train = int(round(cfg.data.train_fraction * cfg.data.n_samples))
+    train = (X_all[:n_train], o_all[:n_train])
+    test = (X_all[n_train:], o_all[n_train:])
+    q_test = q_all[n_train:]
+    settings = TrainSettings(**dataclasses.asdict(cfg.train))
+    rows, curves, per_model = [], {}, {}
+    t_start = time.perf_counter()
+    for m in cfg.models:
+        model = IKMLP(
+            n_out=len(task.predicted),
+            depth=m.depth,
+            width=m.width,
+            residual=m.residual,
+            activation=m.activation,
+            sine_omega=m.sine_omega,
+        )
+        trainer = Trainer(model, task, settings, n_train)
+        stats, hist, params_by_seed = [], [], {}
+        for seed in cfg.seeds:
+            t0 = time.perf_counter()
+            res = trainer.fit(
+                seed,
+                train,
+                test,
+                checkpoint_dir=str(out / "checkpoints" / f"{m.name}_seed{seed}"),
+                progress=progress,
+            )
+            pos_mm, rot_deg = (np.asarray(v) for v in ik_mlp.errors(model, res.params, task, *test))
+            stats.append(
+                {
+                    "pos": _percentiles(pos_mm),
+                    "rot": _percentiles(rot_deg),
+                    "train_seconds": time.perf_counter() - t0,
+                    "pos_all": pos_mm,
+                }
+            )
+            hist.append(res.history)
+            params_by_seed[seed] = res.params
+        per_model[m.name] = (model, params_by_seed[cfg.seeds[0]], stats)
+        curves[m.name] = {k: np.stack([h[k] for h in hist]) for k in hist[0]}
+        for quantity, unit, paper in (
+            ("pos", "mm", m.paper_pos_mm),
+            ("rot", "deg", m.paper_rot_deg),
+        ):
+            label = "position" if quantity == "pos" else "orientation"
+            for stat in ("mean", "median", "p95"):
+                vals = np.array([s[quantity][stat] for s in stats])
+                rows.append(
+                    common.row(
+                        f"{m.name}: test {label} error, {stat} (mean of {len(vals)} seeds)",
+                        unit,
+                        paper if stat == "mean" else None,
+                        float(vals.mean()),
+                    )
+                )
+            vals = np.array([s[quantity]["mean"] for s in stats])
+            rows.append(
+                common.row(
+                    f"{m.name}: test {label} error, mean, sd over seeds",
+                    unit,
+                    None,
+                    float(vals.std(ddof=1)) if len(vals) > 1 else 0.0,
+                )
+            )
+    # Beyond the paper: LM refinement from the MLP's guess vs from a random seed (first model).
+    first = cfg.models[0]
+    model, params, stats = per_model[first.name]
+    X_te, o_te = test
+    T_target = jg.fk(chain, q_test)
+    q_mlp = ik_mlp.predict_q(model, params, task, X_te, o_te)
+    fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
+    refine = []
+    for k in cfg.refine_steps:
+        for start_name, q_init in (("MLP seed", q_mlp), ("random seed", None)):
+            kw = dict(
+                key=jax.random.key(7),
+                num_seeds=1,
+                max_iters=int(k),
+                fixed_joints=fixed,
+                q_fixed=task.q_fixed,
+                q_init=q_init,
+            )
+            r = jg.ik(chain, T_target, **kw)
+            jax.block_until_ready(r.q)
+            t0 = time.perf_counter()
+            r = jg.ik(chain, T_target, **kw)
+            jax.block_until_ready(r.q)
+            dt = time.perf_counter() - t0
+            pos_mm, rot_deg = (np.asarray(v) for v in ik_mlp.errors_from_q(task, r.q, X_te, o_te))
+            refine.append(
+                {
+                    "k": int(k),
+                    "start": start_name,
+                    "pos": _percentiles(pos_mm),
+                    "rot": _percentiles(rot_deg),
+                    "solves_per_s": X_te.shape[0] / dt,
+                }
+            )
+            rows.append(
+                common.row(
+                    f"{first.name} refinement, {start_name} + {k} LM steps: position error, mean",
+                    "mm",
+                    None,
+                    float(np.mean(pos_mm)),
+                )
+            )
+            rows.append(
+                common.row(
+                    f"{first.name} refinement, {start_name} + {k} LM steps: solves per second",
+                    "1/s",
+                    None,
+                    X_te.shape[0] / dt,
+                )
+            )
+    # The tail: share of test poses far above the median error (branch switches).
+    pos0 = stats[0]["pos_all"]
+    tail_share = float(np.mean(pos0 > 5 * np.median(pos0)))
+    rows.append(
+        common.row(
+            f"{first.name}: share of test poses with error > 5x median (seed {cfg.seeds[0]})",
+            "fraction",
+            None,
+            tail_share,
+        )
+    )
+    figures = common.plot_curves(out, curves)
+    result = common.results_document(
+        "ik-mlp",
+        cfg,
+        rows,
+        setting=_setting(cfg),
+        extra={
+            "refinement": refine,
+            "wall_seconds": time.perf_counter() - t_start,
+            "figures": figures,
+            "paper_real_robot": PAPER_REAL_ROBOT,
+            "tail_definition": "position error > 5 x median of the same run",
+        },
+    )
+    common.write_results(out, result, title="Paper D, Table 3 / Fig. 10: self-supervised IK MLP")
+    return result

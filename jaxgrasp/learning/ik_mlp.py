@@ -1,0 +1,218 @@
+"""Self-supervised IK MLP of paper D: end-effector pose -> joint angles, trained through FK.
+
+Paper D (Sec. 2.2, eq. 5) trains an MLP whose loss runs the predicted joint angles through the
+forward kinematics, so no joint labels are needed:
+
+    L = mean( ||X - X_hat||_2 + (1 - <o, o_hat>) )
+
+with X the TCP position [m] and o a unit "orientation vector" of the TCP (here a column of its
+rotation: ``orientation_axis`` = "z" is the approach axis, the paper's (i, j, k)). Inputs are
+normalised (position by the workspace cube, the unit vector as is); the sigmoid output is mapped
+to each predicted joint's range; the other joints are fixed (paper D: q4 = 0, q6 given; with the
+approach axis as o and a tool along the flange's z axis, q6 changes neither X nor o).
+
+The model is flax.linen (DESIGN.md: flax.nnx does not import on the GPU machine's JAX).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from jaxtyping import Array, Float
+
+import jaxgrasp as jg
+from jaxgrasp.kinematics.chain import DHChain
+
+ACTIVATIONS = {
+    "sine": jnp.sin,
+    "tanh": jnp.tanh,
+    "relu": nn.relu,
+    "gelu": nn.gelu,
+    "silu": nn.silu,
+}
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+class IKMLP(nn.Module):
+    """MLP with optional residual connections; sigmoid outputs in [0, 1] (one per predicted joint).
+
+    Attributes:
+      n_out: number of predicted joints.
+      depth: number of hidden layers (paper: 5).
+      width: neurons per hidden layer (paper: 81).
+      residual: add each hidden layer's input to its output (all but the first layer).
+      activation: a key of ACTIVATIONS (paper: "sine").
+      sine_omega: frequency of the sine activation, sin(omega x) (SIREN's omega_0).
+    """
+
+    n_out: int
+    depth: int = 5
+    width: int = 81
+    residual: bool = True
+    activation: str = "sine"
+    sine_omega: float = 1.0
+
+    @nn.compact
+    def __call__(self, x: Float[Array, "... 6"]) -> Float[Array, "... n_out"]:
+        act = ACTIVATIONS[self.activation]
+        if self.activation == "sine":
+            omega = self.sine_omega
+            act = lambda v: jnp.sin(omega * v)  # noqa: E731
+        h = act(nn.Dense(self.width)(x))
+        for _ in range(self.depth - 1):
+            out = act(nn.Dense(self.width)(h))
+            h = h + out if self.residual else out
+        return nn.sigmoid(nn.Dense(self.n_out)(h))
+
+
+@struct.dataclass
+class Task:
+    """What the MLP solves: the chain, which joints it predicts, the fixed values of the others,
+    the workspace cube used for sampling and input normalisation, and the orientation axis."""
+
+    chain: DHChain
+    q_fixed: Float[Array, "n"]  # values of the fixed joints (entries of predicted joints unused)
+    cube_lo: Float[Array, "3"]  # [m]
+    cube_hi: Float[Array, "3"]  # [m]
+    predicted: tuple[int, ...] = struct.field(pytree_node=False)
+    axis: int = struct.field(pytree_node=False, default=2)
+
+    @property
+    def q_lo(self):
+        return self.chain.lower[jnp.asarray(self.predicted)]
+
+    @property
+    def q_hi(self):
+        return self.chain.upper[jnp.asarray(self.predicted)]
+
+
+def make_task(
+    chain: DHChain,
+    *,
+    fixed_joints: dict[int, float] | None = None,
+    cube_lo: Sequence[float] = (-0.5, -0.5, 0.0),
+    cube_hi: Sequence[float] = (0.5, 0.5, 1.0),
+    orientation_axis: str = "z",
+) -> Task:
+    """Validated Task. ``fixed_joints`` maps 0-based joint index -> value [rad] (paper D:
+    {3: 0.0, 5: 0.0}); all other joints are predicted."""
+    n = chain.n_joints
+    fixed = dict(fixed_joints or {})
+    for i, v in fixed.items():
+        if not 0 <= int(i) < n:
+            raise ValueError(f"fixed_joints keys must be joint indices in [0, {n}), got {i}")
+        if not (float(chain.lower[int(i)]) <= float(v) <= float(chain.upper[int(i)])):
+            raise ValueError(f"fixed_joints[{i}] = {v} is outside that joint's limits")
+    predicted = tuple(i for i in range(n) if i not in {int(k) for k in fixed})
+    if not predicted:
+        raise ValueError("fixed_joints fixes every joint: nothing left to predict")
+    lo, hi = np.asarray(cube_lo, float), np.asarray(cube_hi, float)
+    if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
+        raise ValueError(f"cube_lo / cube_hi must be 3-vectors with lo < hi, got {lo}, {hi}")
+    if orientation_axis not in AXES:
+        raise ValueError(f"orientation_axis must be one of {list(AXES)}, got {orientation_axis!r}")
+    q_fixed = np.zeros(n)
+    for i, v in fixed.items():
+        q_fixed[int(i)] = float(v)
+    dt = chain.dtype
+    return Task(
+        chain=chain,
+        q_fixed=jnp.asarray(q_fixed, dt),
+        cube_lo=jnp.asarray(lo, dt),
+        cube_hi=jnp.asarray(hi, dt),
+        predicted=predicted,
+        axis=AXES[orientation_axis],
+    )
+
+
+def full_q(task: Task, q_pred: Float[Array, "... k"]) -> Float[Array, "... n"]:
+    """Insert predicted joints into the fixed configuration."""
+    q = jnp.broadcast_to(task.q_fixed, q_pred.shape[:-1] + task.q_fixed.shape)
+    return q.at[..., jnp.asarray(task.predicted)].set(q_pred)
+
+
+def pose_features(task: Task, T_base_tcp: Float[Array, "... 4 4"]):
+    """(position X [m], unit orientation vector o) of TCP poses."""
+    return T_base_tcp[..., :3, 3], T_base_tcp[..., :3, task.axis]
+
+
+def normalise_input(task: Task, X, o) -> Float[Array, "... 6"]:
+    """Position mapped from the cube to [-1, 1]^3, concatenated with o (already in [-1, 1])."""
+    centre = 0.5 * (task.cube_lo + task.cube_hi)
+    half = 0.5 * (task.cube_hi - task.cube_lo)
+    return jnp.concatenate([(X - centre) / half, o], axis=-1)
+
+
+def denormalise_output(task: Task, y01: Float[Array, "... k"]) -> Float[Array, "... k"]:
+    """Sigmoid outputs in [0, 1] -> predicted joint angles inside their limits [rad]."""
+    return task.q_lo + y01 * (task.q_hi - task.q_lo)
+
+
+def predict_q(model: IKMLP, params, task: Task, X, o) -> Float[Array, "... n"]:
+    """Full joint vector (..., n) the MLP predicts for targets (X, o)."""
+    y = model.apply(params, normalise_input(task, X, o))
+    return full_q(task, denormalise_output(task, y))
+
+
+def sample_poses(task: Task, key, n_candidates: int):
+    """fk of q uniform inside the limits (fixed joints at their values), with a mask of the poses
+    whose TCP lies inside the cube. Returns (q (N, n), X (N, 3), o (N, 3), inside (N,))."""
+    k = len(task.predicted)
+    u = jax.random.uniform(key, (n_candidates, k), dtype=task.q_fixed.dtype)
+    q = full_q(task, task.q_lo + u * (task.q_hi - task.q_lo))
+    X, o = pose_features(task, jg.fk(task.chain, q))
+    inside = jnp.all((X >= task.cube_lo) & (X <= task.cube_hi), axis=-1)
+    return q, X, o, inside
+
+
+def dataset(task: Task, key, n_samples: int):
+    """``n_samples`` poses inside the cube (rejection sampling, deterministic for a key):
+    (q (N, n), X (N, 3), o (N, 3))."""
+    if n_samples < 1:
+        raise ValueError(f"n_samples must be >= 1, got {n_samples}")
+    qs, Xs, os_, have, i = [], [], [], 0, 0
+    while have < n_samples:  # a few rounds of whole batches, not a loop over samples
+        q, X, o, inside = sample_poses(task, jax.random.fold_in(key, i), 4 * n_samples)
+        keep = np.asarray(inside)
+        qs.append(np.asarray(q)[keep])
+        Xs.append(np.asarray(X)[keep])
+        os_.append(np.asarray(o)[keep])
+        have += int(keep.sum())
+        i += 1
+        if i > 50:
+            raise ValueError("the workspace cube is (almost) out of reach: no poses inside it")
+    cat = lambda parts: jnp.asarray(np.concatenate(parts)[:n_samples])  # noqa: E731
+    return cat(qs), cat(Xs), cat(os_)
+
+
+def loss_terms(model: IKMLP, params, task: Task, X, o):
+    """Per-sample (position error [m], 1 - <o, o_hat>) of eq. 5."""
+    T_hat = jg.fk(task.chain, predict_q(model, params, task, X, o))
+    X_hat, o_hat = pose_features(task, T_hat)
+    return jg.se3.safe_norm(X - X_hat), 1.0 - jnp.sum(o * o_hat, axis=-1)
+
+
+def loss(model: IKMLP, params, task: Task, X, o, weights=None) -> Array:
+    """Paper D's eq. 5: mean of ||X - X_hat||_2 + (1 - <o, o_hat>) (weights: optional mask)."""
+    pos, ori = loss_terms(model, params, task, X, o)
+    per = pos + ori
+    if weights is None:
+        return jnp.mean(per)
+    return jnp.sum(per * weights) / jnp.maximum(jnp.sum(weights), 1.0)
+
+
+def errors(model: IKMLP, params, task: Task, X, o):
+    """Per-sample (position error [mm], orientation error [deg]) of the MLP's prediction."""
+    return errors_from_q(task, predict_q(model, params, task, X, o), X, o)
+
+
+def errors_from_q(task: Task, q, X, o):
+    """Per-sample (position error [mm], angle between o and the TCP axis [deg]) at joints q."""
+    X_hat, o_hat = pose_features(task, jg.fk(task.chain, q))
+    cos = jnp.clip(jnp.sum(o * o_hat, axis=-1), -1.0, 1.0)
+    return 1e3 * jnp.linalg.norm(X - X_hat, axis=-1), jnp.rad2deg(jnp.arccos(cos))

@@ -1,0 +1,200 @@
+"""Training of the self-supervised IK MLP: optax, jitted epochs, orbax checkpoints, resume.
+
+One epoch is one jitted call (a ``lax.scan`` over minibatches), so the host only touches the
+device once per epoch (for the progress bar and the per-epoch metrics). Every
+``checkpoint_every`` epochs the whole training state (parameters, optimiser state, epoch, the
+metrics so far) is saved with orbax; a run started again with the same checkpoint folder resumes
+from the last checkpoint and, since minibatch order and streamed poses depend only on
+(seed, epoch, step), ends with exactly the parameters of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from jaxgrasp.learning import ik_mlp
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainSettings:
+    """Optimisation settings (units: epochs, samples, learning rate per step)."""
+
+    epochs: int = 300
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    final_lr_fraction: float = 0.01  # cosine decay to this fraction of learning_rate
+    streaming: bool = False  # draw fresh poses every step instead of a fixed training set
+    steps_per_epoch: int = 50  # streaming only
+    checkpoint_every: int = 50  # epochs
+
+    def __post_init__(self):
+        for name in ("epochs", "batch_size", "steps_per_epoch", "checkpoint_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (self.learning_rate > 0 and np.isfinite(self.learning_rate)):
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not 0 <= self.final_lr_fraction <= 1:
+            raise ValueError(f"final_lr_fraction must be in [0, 1], got {self.final_lr_fraction}")
+
+
+@dataclasses.dataclass
+class TrainResult:
+    params: dict
+    history: dict[str, np.ndarray]  # per epoch: train_loss, test_pos_mm, test_rot_deg
+    resumed_from_epoch: int
+
+
+class Trainer:
+    """Compiles the epoch and evaluation functions once per (model, task, settings); ``fit`` can
+    then be called for several seeds without recompiling."""
+
+    def __init__(
+        self, model: ik_mlp.IKMLP, task: ik_mlp.Task, settings: TrainSettings, n_train: int
+    ):
+        self.model, self.task, self.s = model, task, settings
+        steps = settings.steps_per_epoch if settings.streaming else n_train // settings.batch_size
+        if steps < 1:
+            raise ValueError(
+                f"batch_size {settings.batch_size} is larger than the training set ({n_train})"
+            )
+        self.steps_per_epoch = steps
+        schedule = optax.cosine_decay_schedule(
+            settings.learning_rate,
+            decay_steps=settings.epochs * steps,
+            alpha=settings.final_lr_fraction,
+        )
+        self.tx = optax.adam(schedule)
+        self._epoch = jax.jit(self._epoch_impl)
+        self._eval = jax.jit(self._eval_impl)
+
+    def init_state(self, seed: int) -> dict:
+        params = self.model.init(jax.random.key(seed), jnp.zeros((1, 6), self.task.q_fixed.dtype))
+        E = self.s.epochs
+        return {
+            "params": params,
+            "opt_state": self.tx.init(params),
+            "epoch": jnp.zeros((), jnp.int32),
+            "history": jnp.zeros((E, 3), jnp.float32),
+        }
+
+    def _loss(self, params, X, o, w=None):
+        return ik_mlp.loss(self.model, params, self.task, X, o, w)
+
+    def _epoch_impl(self, params, opt_state, key, X, o):
+        B = self.s.batch_size
+
+        def step(carry, k_step):
+            params, opt_state = carry
+            if self.s.streaming:  # fresh poses; those outside the cube get zero weight
+                _, Xb, ob, inside = ik_mlp.sample_poses(self.task, k_step, 2 * B)
+                value, grads = jax.value_and_grad(self._loss)(
+                    params, Xb, ob, inside.astype(Xb.dtype)
+                )
+            else:
+                ids = k_step
+                value, grads = jax.value_and_grad(self._loss)(params, X[ids], o[ids])
+            updates, opt_state = self.tx.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), value
+
+        if self.s.streaming:
+            xs = jax.random.split(key, self.steps_per_epoch)
+        else:
+            perm = jax.random.permutation(key, X.shape[0])
+            xs = perm[: self.steps_per_epoch * B].reshape(self.steps_per_epoch, B)
+        (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), xs)
+        return params, opt_state, jnp.mean(losses)
+
+    def _eval_impl(self, params, X, o):
+        pos_mm, rot_deg = ik_mlp.errors(self.model, params, self.task, X, o)
+        return jnp.mean(pos_mm), jnp.mean(rot_deg)
+
+    def fit(
+        self,
+        seed: int,
+        train: tuple,
+        test: tuple,
+        *,
+        checkpoint_dir: str | None = None,
+        progress: bool = True,
+        on_epoch_end: Callable[[int], None] | None = None,
+    ) -> TrainResult:
+        """Train from scratch, or resume from ``checkpoint_dir`` if it holds a checkpoint.
+
+        Args:
+          seed: initialisation and data-order seed.
+          train, test: (X (N, 3), o (N, 3)) arrays (train is ignored when streaming).
+          checkpoint_dir: folder for orbax checkpoints (None: no checkpoints).
+          on_epoch_end: called with the finished epoch number (1-based), after any checkpoint.
+        """
+        from tqdm import tqdm
+
+        state = self.init_state(seed)
+        mngr = None
+        start = 0
+        if checkpoint_dir is not None:
+            import orbax.checkpoint as ocp
+
+            mngr = ocp.CheckpointManager(
+                os.path.abspath(checkpoint_dir),
+                options=ocp.CheckpointManagerOptions(
+                    max_to_keep=2, create=True, enable_async_checkpointing=False
+                ),
+            )
+            latest = mngr.latest_step()
+            if latest is not None:
+                state = mngr.restore(latest, args=ocp.args.StandardRestore(state))
+                start = int(state["epoch"])
+        X_tr, o_tr = train
+        X_te, o_te = test
+        params, opt_state, history = state["params"], state["opt_state"], state["history"]
+        base_key = jax.random.key(seed + 1_000_003)
+        bar = tqdm(
+            range(start, self.s.epochs),
+            desc=f"train seed {seed}",
+            disable=not progress,
+            initial=start,
+            total=self.s.epochs,
+        )
+        for epoch in bar:
+            key = jax.random.fold_in(base_key, epoch)
+            params, opt_state, train_loss = self._epoch(params, opt_state, key, X_tr, o_tr)
+            pos, rot = self._eval(params, X_te, o_te)
+            history = history.at[epoch].set(jnp.stack([train_loss, pos, rot]).astype(jnp.float32))
+            if not np.isfinite(float(train_loss)):
+                raise FloatingPointError(
+                    f"training diverged at epoch {epoch + 1} (loss not finite)"
+                )
+            bar.set_postfix(
+                loss=f"{float(train_loss):.4f}",
+                pos_mm=f"{float(pos):.1f}",
+                rot_deg=f"{float(rot):.2f}",
+            )
+            done = epoch + 1
+            if mngr is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
+                import orbax.checkpoint as ocp
+
+                state = {
+                    "params": params,
+                    "opt_state": opt_state,
+                    "epoch": jnp.asarray(done, jnp.int32),
+                    "history": history,
+                }
+                mngr.save(done, args=ocp.args.StandardSave(state))
+                mngr.wait_until_finished()
+            if on_epoch_end is not None:
+                on_epoch_end(done)
+        if mngr is not None:
+            mngr.close()
+        h = np.asarray(history)
+        return TrainResult(
+            params=params,
+            history={"train_loss": h[:, 0], "test_pos_mm": h[:, 1], "test_rot_deg": h[:, 2]},
+            resumed_from_epoch=start,
+        )

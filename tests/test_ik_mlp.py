@@ -1,0 +1,139 @@
+"""Paper D's self-supervised IK MLP: loss, gradients, training, configs, resume."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgrasp as jg
+from jaxgrasp import config as config_lib
+from jaxgrasp.experiments import CONFIG_DIR
+from jaxgrasp.experiments import ik_mlp as ik_mlp_experiment
+from jaxgrasp.learning import IKMLP, Trainer, TrainSettings, ik_mlp, make_task
+
+from . import dh_oracle
+
+
+@pytest.fixture(scope="module")
+def task():
+    return make_task(jg.robots.load("edo"), fixed_joints={3: 0.0, 5: 0.0})
+
+
+@pytest.fixture(scope="module")
+def data(task):
+    q, X, o = ik_mlp.dataset(task, jax.random.key(0), 1200)
+    return q, X, o
+
+
+def test_dataset_inside_cube_and_consistent(task, data):
+    q, X, o = data
+    assert X.shape == (1200, 3) and o.shape == (1200, 3)
+    assert np.all(np.asarray(X) >= [-0.5, -0.5, 0.0]) and np.all(np.asarray(X) <= [0.5, 0.5, 1.0])
+    np.testing.assert_array_equal(np.asarray(q)[:, [3, 5]], 0.0)
+    T = dh_oracle.fk(task.chain, np.asarray(q, np.float64))
+    np.testing.assert_allclose(np.asarray(X), T[:, :3, 3], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(o), T[:, :3, 2], atol=1e-5)  # approach axis
+
+
+def test_loss_equals_hand_computation(task, data):
+    _, X, o = data
+    X, o = X[:5], o[:5]
+    model = IKMLP(n_out=4, depth=2, width=16)
+    params = model.init(jax.random.key(1), jnp.zeros((1, 6)))
+    # by hand: normalise, run the network, map the sigmoid to the joint ranges, NumPy DH oracle
+    centre, half = np.array([0.0, 0.0, 0.5]), np.array([0.5, 0.5, 0.5])
+    x_in = np.concatenate([(np.asarray(X) - centre) / half, np.asarray(o)], axis=1)
+    y = np.asarray(model.apply(params, jnp.asarray(x_in, jnp.float32)))
+    lo, hi = np.asarray(task.chain.lower), np.asarray(task.chain.upper)
+    q = np.zeros((5, 6))
+    q[:, [0, 1, 2, 4]] = lo[[0, 1, 2, 4]] + y * (hi[[0, 1, 2, 4]] - lo[[0, 1, 2, 4]])
+    T = dh_oracle.fk(task.chain, q)
+    expected = np.mean(
+        np.linalg.norm(np.asarray(X) - T[:, :3, 3], axis=1)
+        + 1.0
+        - np.sum(np.asarray(o) * T[:, :3, 2], axis=1)
+    )
+    assert abs(float(ik_mlp.loss(model, params, task, X, o)) - expected) < 1e-5
+
+
+def test_gradients_reach_every_parameter(task, data):
+    _, X, o = data
+    for residual in (True, False):
+        model = IKMLP(n_out=4, depth=3, width=16, residual=residual)
+        params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
+        grads = jax.grad(lambda p, m=model: ik_mlp.loss(m, p, task, X[:64], o[:64]))(params)
+        for g in jax.tree.leaves(grads):
+            assert np.all(np.isfinite(np.asarray(g))) and float(jnp.max(jnp.abs(g))) > 0
+
+
+def test_quick_training_beats_untrained(task, data):
+    _, X, o = data
+    train, test = (X[:900], o[:900]), (X[900:], o[900:])
+    model = IKMLP(n_out=4, depth=3, width=32)
+    trainer = Trainer(model, task, TrainSettings(epochs=40, batch_size=64, learning_rate=3e-3), 900)
+    untrained = trainer.init_state(0)["params"]
+    pos_untrained = float(jnp.mean(ik_mlp.errors(model, untrained, task, *test)[0]))
+    res = trainer.fit(0, train, test, progress=False)
+    pos_trained = float(jnp.mean(ik_mlp.errors(model, res.params, task, *test)[0]))
+    assert pos_untrained > 500.0  # mm: an untrained net is far from the bound below
+    assert pos_trained < 250.0
+    assert res.history["train_loss"][-1] < res.history["train_loss"][0]
+
+
+def test_streaming_mode_trains(task, data):
+    _, X, o = data
+    model = IKMLP(n_out=4, depth=2, width=16)
+    s = TrainSettings(epochs=3, batch_size=128, streaming=True, steps_per_epoch=10)
+    res = Trainer(model, task, s, n_train=0).fit(0, (X, o), (X[:200], o[:200]), progress=False)
+    assert np.all(np.isfinite(res.history["test_pos_mm"]))
+
+
+def test_resume_after_kill_gives_the_same_result(task, data, tmp_path):
+    _, X, o = data
+    train, test = (X[:512], o[:512]), (X[512:], o[512:])
+    model = IKMLP(n_out=4, depth=2, width=16)
+    trainer = Trainer(model, task, TrainSettings(epochs=6, batch_size=128, checkpoint_every=2), 512)
+    ref = trainer.fit(3, train, test, progress=False)
+
+    def kill_at_5(epoch):
+        if epoch == 5:
+            raise KeyboardInterrupt  # killed after epoch 5; last checkpoint is epoch 4
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer.fit(
+            3, train, test, checkpoint_dir=str(tmp_path), progress=False, on_epoch_end=kill_at_5
+        )
+    resumed = trainer.fit(3, train, test, checkpoint_dir=str(tmp_path), progress=False)
+    assert resumed.resumed_from_epoch == 4
+    for a, b in zip(jax.tree.leaves(ref.params), jax.tree.leaves(resumed.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(ref.history["test_pos_mm"], resumed.history["test_pos_mm"])
+
+
+def test_configs_load_and_reject_unknown_keys(tmp_path):
+    for f in sorted(CONFIG_DIR.glob("ik_mlp_*.yaml")):
+        cfg = config_lib.load(f, ik_mlp_experiment.Config)
+        config_lib.load(f, ik_mlp_experiment.Config, list(cfg.quick))
+    paper = CONFIG_DIR / "ik_mlp_paper.yaml"
+    with pytest.raises(ValueError, match="unknown key 'train.epoch'"):
+        config_lib.load(paper, ik_mlp_experiment.Config, ["train.epoch=3"])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(paper.read_text() + "\nlearning_rate: 0.1\n")
+    with pytest.raises(ValueError, match="unknown key 'learning_rate'"):
+        config_lib.load(bad, ik_mlp_experiment.Config)
+    with pytest.raises(ValueError, match="train.epochs must be int"):
+        config_lib.load(paper, ik_mlp_experiment.Config, ["train.epochs=many"])
+    with pytest.raises(ValueError, match="does not exist"):
+        config_lib.load(tmp_path / "nope.yaml", ik_mlp_experiment.Config)
+
+
+def test_bad_task_arguments():
+    chain = jg.robots.load("edo")
+    with pytest.raises(ValueError, match="fixed_joints keys"):
+        make_task(chain, fixed_joints={6: 0.0})
+    with pytest.raises(ValueError, match="outside that joint's limits"):
+        make_task(chain, fixed_joints={3: 10.0})
+    with pytest.raises(ValueError, match="orientation_axis"):
+        make_task(chain, orientation_axis="w")
+    with pytest.raises(ValueError, match="batch_size 4096 is larger"):
+        Trainer(IKMLP(n_out=6), make_task(chain), TrainSettings(batch_size=4096), n_train=100)
