@@ -71,9 +71,23 @@ def test_reproduce_list_and_bad_config(tmp_path, capsys):
 def test_reproduce_ik_mlp_tiny_run(tmp_path):
     """End to end: results.json rows, report.md and PNGs (a tiny real training run)."""
     out = tmp_path / "run"
-    argv = ["reproduce", "ik-mlp", "--no-progress", "--out", str(out), "--set", "train.epochs=2",
-            "--set", "data.n_samples=600", "--set", "seeds=[0, 1]", "--set", "refine_steps=[1]",
-            "--set", "models=[{name: tiny, depth: 2, width: 8}]"]
+    argv = [
+        "reproduce",
+        "ik-mlp",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--set",
+        "train.epochs=2",
+        "--set",
+        "data.n_samples=600",
+        "--set",
+        "seeds=[0, 1]",
+        "--set",
+        "refine_steps=[1]",
+        "--set",
+        "models=[{name: tiny, depth: 2, width: 8}]",
+    ]
     assert cli.main(argv) == 0
     result = json.loads((out / "results.json").read_text())
     assert {"metric", "unit", "paper", "ours"} <= set(result["rows"][0])

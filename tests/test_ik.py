@@ -125,3 +125,23 @@ def test_issue_bar_10k_targets(name):
     T = jg.fk(c, random_q(c, 10_000, seed=31).astype(np.float32))
     res = jg.ik(c, T, key=jax.random.key(0))
     assert float(np.mean(res.success)) >= 0.995
+
+
+def test_orientation_axis_only():
+    """Paper D's task: position + approach axis; a spin of the target about its own z axis must
+    not matter."""
+    c = jg.robots.load("edo")
+    q_true = random_q(c, 100, seed=26).astype(np.float32)
+    q_true[:, 3] = 0.0
+    q_true[:, 5] = 0.0
+    T = np.asarray(jg.fk(c, q_true))
+    spin = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], np.float32)
+    res = jg.ik(c, T @ spin, key=jax.random.key(6), fixed_joints=(3, 5), orientation_axis=2)
+    assert np.mean(res.success) >= 0.97
+    T_sol = np.asarray(jg.fk(c, res.q))
+    ok = np.asarray(res.success)
+    cos = np.sum(T_sol[:, :3, 2] * T[:, :3, 2], axis=-1)
+    assert np.all(np.arccos(np.clip(cos[ok], -1, 1)) <= 1.05e-3)
+    assert np.all(np.linalg.norm(T_sol[ok, :3, 3] - T[ok, :3, 3], axis=-1) <= 1.05e-4)
+    with pytest.raises(ValueError, match="orientation_axis must be"):
+        jg.ik(c, T, key=jax.random.key(0), orientation_axis=3)

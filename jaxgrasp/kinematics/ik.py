@@ -41,7 +41,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.kinematics import se3
 from jaxgrasp.kinematics.chain import DHChain, check_q
-from jaxgrasp.kinematics.fk import jacobian_columns, walk
+from jaxgrasp.kinematics.fk import cross3, jacobian_columns, walk
 
 
 @struct.dataclass
@@ -124,6 +124,7 @@ class _Options(struct.PyTreeNode):
     num_seeds: int = struct.field(pytree_node=False)
     max_iters: int = struct.field(pytree_node=False)
     position_only: bool = struct.field(pytree_node=False)
+    axis: int = struct.field(pytree_node=False)  # -1: full rotation; 0/1/2: align that TCP axis
     free: tuple[bool, ...] = struct.field(pytree_node=False)
 
 
@@ -159,17 +160,24 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
 
     def weighted_error(w):  # Walk -> 6 scalars
         cols = (w.tcp.x, w.tcp.y, w.tcp.z)
-        R_err = [
-            [sum(R_t[r][k] * cols[k][c] for k in range(3)) for c in range(3)] for r in range(3)
-        ]
-        e_rot = (0.0, 0.0, 0.0) if opts.position_only else _rotation_log(R_err)
+        if opts.position_only:
+            e_rot = (0.0, 0.0, 0.0)
+        elif opts.axis >= 0:  # align one TCP axis: residual a_target - a (chord, 2 sin(angle/2))
+            e_rot = tuple(R_t[k][opts.axis] - cols[opts.axis][k] for k in range(3))
+        else:
+            R_err = [
+                [sum(R_t[r][k] * cols[k][c] for k in range(3)) for c in range(3)] for r in range(3)
+            ]
+            e_rot = _rotation_log(R_err)
         e = [p_t[k] - w.tcp.p[k] for k in range(3)] + list(e_rot)
         return [e[r] * W[r] for r in range(6)]
 
     def converged(e_w):
         ok = e_w[0] ** 2 + e_w[1] ** 2 + e_w[2] ** 2 <= pos_tol**2
         if not opts.position_only:
-            ok &= e_w[3] ** 2 + e_w[4] ** 2 + e_w[5] ** 2 <= (rot_tol * w_rot) ** 2
+            # axis mode: the residual is the chord 2 sin(angle / 2) of the axis angle
+            bound = 2.0 * jnp.sin(0.5 * rot_tol) if opts.axis >= 0 else rot_tol
+            ok &= e_w[3] ** 2 + e_w[4] ** 2 + e_w[5] ** 2 <= (bound * w_rot) ** 2
         return ok
 
     def sq(e_w):
@@ -194,6 +202,9 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
         e_w = weighted_error(w)
         cost = sq(e_w)
         J = jacobian_columns(chain, w)
+        if opts.axis >= 0:  # rotation rows become d(a)/dq_i = omega_i x a
+            a = (w.tcp.x, w.tcp.y, w.tcp.z)[opts.axis]
+            J = [col[:3] + cross3(col[3:], a) for col in J]
         Jw = {i: [J[i][r] * W[r] for r in range(6)] for i in free}
         lam = mu * cost + lambda_min
         A = [
@@ -258,7 +269,11 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
     w = walk(chain, q_best)
     T = jnp.stack(w.tcp.rows12()).reshape(3, 4)
     pos_err = se3.safe_norm(T_t[:3, 3] - T[:, 3])
-    rot_err = se3.rotation_angle(T_t[:3, :3], T[:, :3])
+    if opts.axis >= 0:
+        a_t, a = T_t[:3, opts.axis], T[:, opts.axis]
+        rot_err = jnp.arctan2(se3.safe_norm(jnp.cross(a_t, a)), jnp.dot(a_t, a))
+    else:
+        rot_err = se3.rotation_angle(T_t[:3, :3], T[:, :3])
     in_limits = jnp.all((q_best >= chain.lower) & (q_best <= chain.upper))
     success = (pos_err <= pos_tol) & in_limits & target_ok
     if not opts.position_only:
@@ -314,6 +329,7 @@ def ik(
     pos_tol: float = 1e-4,
     rot_tol: float = 1e-3,
     position_only: bool = False,
+    orientation_axis: int | None = None,
     fixed_joints: Sequence[int] = (),
     q_fixed: Float[Array, "*batch n"] | None = None,
     rot_weight: float = 0.2,
@@ -332,6 +348,9 @@ def ik(
       max_iters: LM iterations at most.
       pos_tol, rot_tol: success tolerances [m], [rad] (defaults 0.1 mm, 0.001 rad).
       position_only: ignore the orientation of the target.
+      orientation_axis: 0, 1 or 2: match only that axis (x, y, z) of the target's rotation, e.g.
+        2 for a gripper's approach axis (paper D's orientation vector); rot_err is then the angle
+        between the two axes. None (default): the full rotation.
       fixed_joints: indices (0-based) of joints held at their ``q_fixed`` values.
       q_fixed: (..., n) or (n,) values of the fixed joints (other entries ignored); default 0.
       rot_weight: weight of the rotation error against the position error [m/rad].
@@ -369,6 +388,8 @@ def ik(
     batch = T_target.shape[:-2]
     if q_init is not None:
         q_init = _check_broadcast(check_q(chain, q_init, "q_init").astype(dtype), batch, "q_init")
+    if orientation_axis is not None and orientation_axis not in (0, 1, 2):
+        raise ValueError(f"orientation_axis must be None, 0, 1 or 2, got {orientation_axis!r}")
     fixed = tuple(int(i) for i in fixed_joints)
     for i in fixed:
         if not 0 <= i < n:
@@ -386,6 +407,7 @@ def ik(
         num_seeds=int(num_seeds),
         max_iters=int(max_iters),
         position_only=bool(position_only),
+        axis=-1 if orientation_axis is None else int(orientation_axis),
         free=tuple(i not in fixed for i in range(n)),
     )
     scalars = [
