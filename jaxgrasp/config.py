@@ -92,6 +92,14 @@ def load(path: str | Path, schema, overrides: list[str] | tuple[str, ...] = ()):
     return _build(schema, data, "")
 
 
+def with_overrides(cfg, overrides: list[str]):
+    """A copy of a config dataclass with dotted overrides applied (validated like ``load``)."""
+    data = dataclasses.asdict(cfg)
+    for o in overrides:
+        _apply_override(data, o)
+    return _build(type(cfg), data, "")
+
+
 def to_dict(cfg) -> dict:
     """The resolved config as plain data (for results.json)."""
     return dataclasses.asdict(cfg)

@@ -270,3 +270,60 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     )
     common.write_results(out, result, title="Paper D, Table 3 / Fig. 10: self-supervised IK MLP")
     return result
+
+
+def train_and_evaluate(cfg: Config, *, progress: bool = False) -> dict:
+    """Train the config's first model for its first seed (no checkpoints) and return its test
+    errors: {"pos_mm": {mean, median, p95}, "rot_deg": {...}, "seconds"}. The unit of a sweep."""
+    chain = jg.robots.load(cfg.robot)
+    task = ik_mlp.make_task(
+        chain,
+        fixed_joints={int(k): float(v) for k, v in cfg.task.fixed_joints.items()},
+        cube_lo=cfg.task.cube_lo,
+        cube_hi=cfg.task.cube_hi,
+        orientation_axis=cfg.task.orientation_axis,
+    )
+    _, X, o = ik_mlp.dataset(task, jax.random.key(cfg.data.seed), cfg.data.n_samples)
+    n_train = int(round(cfg.data.train_fraction * cfg.data.n_samples))
+    m = cfg.models[0]
+    model = IKMLP(
+        n_out=len(task.predicted),
+        depth=m.depth,
+        width=m.width,
+        residual=m.residual,
+        activation=m.activation,
+        sine_omega=m.sine_omega,
+    )
+    t0 = time.perf_counter()
+    trainer = Trainer(model, task, TrainSettings(**dataclasses.asdict(cfg.train)), n_train)
+    res = trainer.fit(
+        cfg.seeds[0], (X[:n_train], o[:n_train]), (X[n_train:], o[n_train:]), progress=progress
+    )
+    pos, rot = (
+        np.asarray(v) for v in ik_mlp.errors(model, res.params, task, X[n_train:], o[n_train:])
+    )
+    return {
+        "pos_mm": _percentiles(pos),
+        "rot_deg": _percentiles(rot),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def sweep(cfg: Config, param: str, values: list, *, progress: bool = False) -> list[dict]:
+    """One-at-a-time sweep around ``cfg``: ``param`` is a field of the first model
+    ("model.width", "model.depth", "model.activation", ...) or a dotted config key
+    ("train.learning_rate"). Returns one ``train_and_evaluate`` dict per value, plus "value"."""
+    from jaxgrasp import config as config_lib
+
+    out = []
+    for v in values:
+        if param.startswith("model."):
+            field = param.split(".", 1)[1]
+            if field not in {f.name for f in dataclasses.fields(ModelConfig)}:
+                raise ValueError(f"param {param!r}: ModelConfig has no field {field!r}")
+            models = [dataclasses.replace(cfg.models[0], **{field: v})] + list(cfg.models[1:])
+            c = dataclasses.replace(cfg, models=models)
+        else:
+            c = config_lib.with_overrides(cfg, [f"{param}={v}"])
+        out.append({"value": v, **train_and_evaluate(c, progress=progress)})
+    return out
