@@ -115,35 +115,46 @@ def _setting(cfg: Config) -> str:
     )
 
 
-def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
-    """Run every model x seed of the config, write results.json, report.md and figures."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    chain = jg.robots.load(cfg.robot)
-    task = ik_mlp.make_task(
-        chain,
+def _task(cfg: Config) -> ik_mlp.Task:
+    return ik_mlp.make_task(
+        jg.robots.load(cfg.robot),
         fixed_joints={int(k): float(v) for k, v in cfg.task.fixed_joints.items()},
         cube_lo=cfg.task.cube_lo,
         cube_hi=cfg.task.cube_hi,
         orientation_axis=cfg.task.orientation_axis,
     )
-    q_all, X_all, o_all = ik_mlp.dataset(task, jax.random.key(cfg.data.seed), cfg.data.n_samples)
-    n_train = int(round(cfg.data.train_fraction * cfg.data.n_samples))
-    train = (X_all[:n_train], o_all[:n_train])
-    test = (X_all[n_train:], o_all[n_train:])
-    q_test = q_all[n_train:]
+
+
+def _split(cfg: Config, task: ik_mlp.Task):
+    """(n_train, train (X, o), test (X, o), q_test) of the config's fixed data set."""
+    q, X, o = ik_mlp.dataset(task, jax.random.key(cfg.data.seed), cfg.data.n_samples)
+    n = int(round(cfg.data.train_fraction * cfg.data.n_samples))
+    return n, (X[:n], o[:n]), (X[n:], o[n:]), q[n:]
+
+
+def _model(m: ModelConfig, task: ik_mlp.Task) -> IKMLP:
+    return IKMLP(
+        n_out=len(task.predicted),
+        depth=m.depth,
+        width=m.width,
+        residual=m.residual,
+        activation=m.activation,
+        sine_omega=m.sine_omega,
+    )
+
+
+def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
+    """Run every model x seed of the config, write results.json, report.md and figures."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    task = _task(cfg)
+    chain = task.chain
+    n_train, train, test, q_test = _split(cfg, task)
     settings = TrainSettings(**dataclasses.asdict(cfg.train))
     rows, curves, per_model = [], {}, {}
     t_start = time.perf_counter()
     for m in cfg.models:
-        model = IKMLP(
-            n_out=len(task.predicted),
-            depth=m.depth,
-            width=m.width,
-            residual=m.residual,
-            activation=m.activation,
-            sine_omega=m.sine_omega,
-        )
+        model = _model(m, task)
         trainer = Trainer(model, task, settings, n_train)
         stats, hist, params_by_seed = [], [], {}
         for seed in cfg.seeds:
@@ -275,33 +286,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
 def train_and_evaluate(cfg: Config, *, progress: bool = False) -> dict:
     """Train the config's first model for its first seed (no checkpoints) and return its test
     errors: {"pos_mm": {mean, median, p95}, "rot_deg": {...}, "seconds"}. The unit of a sweep."""
-    chain = jg.robots.load(cfg.robot)
-    task = ik_mlp.make_task(
-        chain,
-        fixed_joints={int(k): float(v) for k, v in cfg.task.fixed_joints.items()},
-        cube_lo=cfg.task.cube_lo,
-        cube_hi=cfg.task.cube_hi,
-        orientation_axis=cfg.task.orientation_axis,
-    )
-    _, X, o = ik_mlp.dataset(task, jax.random.key(cfg.data.seed), cfg.data.n_samples)
-    n_train = int(round(cfg.data.train_fraction * cfg.data.n_samples))
-    m = cfg.models[0]
-    model = IKMLP(
-        n_out=len(task.predicted),
-        depth=m.depth,
-        width=m.width,
-        residual=m.residual,
-        activation=m.activation,
-        sine_omega=m.sine_omega,
-    )
+    task = _task(cfg)
+    n_train, train, test, _ = _split(cfg, task)
+    model = _model(cfg.models[0], task)
     t0 = time.perf_counter()
     trainer = Trainer(model, task, TrainSettings(**dataclasses.asdict(cfg.train)), n_train)
-    res = trainer.fit(
-        cfg.seeds[0], (X[:n_train], o[:n_train]), (X[n_train:], o[n_train:]), progress=progress
-    )
-    pos, rot = (
-        np.asarray(v) for v in ik_mlp.errors(model, res.params, task, X[n_train:], o[n_train:])
-    )
+    res = trainer.fit(cfg.seeds[0], train, test, progress=progress)
+    pos, rot = (np.asarray(v) for v in ik_mlp.errors(model, res.params, task, *test))
     return {
         "pos_mm": _percentiles(pos),
         "rot_deg": _percentiles(rot),

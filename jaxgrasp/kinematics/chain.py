@@ -41,13 +41,13 @@ class DHChain:
     same structure must share one compiled kernel.
     """
 
-    d: Float[Array, n]
-    a: Float[Array, n]
-    alpha: Float[Array, n]
-    offset: Float[Array, n]
-    sign: Float[Array, n]
-    lower: Float[Array, n]
-    upper: Float[Array, n]
+    d: Float[Array, " n"]
+    a: Float[Array, " n"]
+    alpha: Float[Array, " n"]
+    offset: Float[Array, " n"]
+    sign: Float[Array, " n"]
+    lower: Float[Array, " n"]
+    upper: Float[Array, " n"]
     tool: Float[Array, "4 4"]
     convention: str = struct.field(pytree_node=False, default="standard")
 

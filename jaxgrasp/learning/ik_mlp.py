@@ -76,7 +76,7 @@ class Task:
     the workspace cube used for sampling and input normalisation, and the orientation axis."""
 
     chain: DHChain
-    q_fixed: Float[Array, "n"]  # values of the fixed joints (entries of predicted joints unused)
+    q_fixed: Float[Array, " n"]  # values of the fixed joints (entries of predicted joints unused)
     cube_lo: Float[Array, "3"]  # [m]
     cube_hi: Float[Array, "3"]  # [m]
     predicted: tuple[int, ...] = struct.field(pytree_node=False)
