@@ -93,6 +93,7 @@ def test_batch_shapes():
         (dict(q_init=np.zeros((5, 5))), "q_init must have shape"),
         (dict(q_init=np.zeros((4, 6))), "q_init must broadcast"),
         (dict(fixed_joints=(6,)), "fixed_joints must hold indices"),
+        (dict(fixed_joints=(0, 1, 2, 3, 4, 5)), "nothing left to solve for"),
         (dict(q_fixed=np.zeros(3)), "q_fixed must have shape"),
         (dict(pos_tol=0.0), "pos_tol must be a positive"),
         (dict(rot_tol=np.nan), "rot_tol must be a positive"),
@@ -145,3 +146,18 @@ def test_orientation_axis_only():
     assert np.all(np.linalg.norm(T_sol[ok, :3, 3] - T[ok, :3, 3], axis=-1) <= 1.05e-4)
     with pytest.raises(ValueError, match="orientation_axis must be"):
         jg.ik(c, T, key=jax.random.key(0), orientation_axis=3)
+
+
+def test_nonfinite_q_init_and_q_fixed_never_give_nan():
+    c = jg.robots.load("edo")
+    q = random_q(c, 4, seed=27).astype(np.float32)
+    q[:, 3] = 0.0
+    T = jg.fk(c, q)
+    q_init = np.full((4, 6), np.nan, np.float32)
+    res = jg.ik(c, T, key=jax.random.key(8), q_init=q_init)
+    assert np.all(np.isfinite(np.asarray(res.q))) and np.all(res.success)
+    q_fixed = q.copy()
+    q_fixed[1, 3] = np.inf
+    res = jg.ik(c, T, key=jax.random.key(8), fixed_joints=(3,), q_fixed=q_fixed)
+    assert np.all(np.isfinite(np.asarray(res.q)))
+    np.testing.assert_array_equal(res.success, [True, False, True, True])

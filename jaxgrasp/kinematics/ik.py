@@ -143,8 +143,6 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
     pos_tol, rot_tol, rot_weight, lambda_min, max_step = tols
     dtype = T_target.dtype
     n, S = chain.n_joints, opts.num_seeds
-    if n > len(_KRONECKER):
-        raise ValueError(f"ik supports chains of up to {len(_KRONECKER)} joints, got {n}")
     free = [i for i in range(n) if opts.free[i]]
     target_ok = jnp.all(jnp.isfinite(T_target))
     # A non-finite target is replaced by a harmless one so that the iterates stay finite; it can
@@ -156,7 +154,17 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
     W = (1.0, 1.0, 1.0, w_rot, w_rot, w_rot)
     lo = [chain.lower[i] for i in range(n)]
     hi = [chain.upper[i] for i in range(n)]
-    q_fixed = [jnp.clip(q_fixed[i], lo[i], hi[i]) for i in range(n)]
+    # Non-finite fixed values make the target unsolvable (success=False), never NaN in q.
+    fixed_ok = jnp.all(
+        jnp.stack(
+            [jnp.isfinite(q_fixed[i]) for i in range(n) if not opts.free[i]] or [jnp.array(True)]
+        )
+    )
+    target_ok &= fixed_ok
+    q_fixed = [
+        jnp.clip(jnp.where(jnp.isfinite(q_fixed[i]), q_fixed[i], 0.0), lo[i], hi[i])
+        for i in range(n)
+    ]
 
     def weighted_error(w):  # Walk -> 6 scalars
         cols = (w.tcp.x, w.tcp.y, w.tcp.z)
@@ -247,7 +255,11 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
     q0 = kronecker(u0, jnp.zeros((S,), dtype))
     if q_init is not None:  # seed 0 starts at the user's guess
         seed0 = jnp.arange(S) == 0
-        q0 = tuple(jnp.where(seed0, q_init[i], q0[i]) if opts.free[i] else q0[i] for i in range(n))
+        # a non-finite guess is ignored (that seed stays random)
+        q0 = tuple(
+            jnp.where(seed0 & jnp.isfinite(q_init[i]), q_init[i], q0[i]) if opts.free[i] else q0[i]
+            for i in range(n)
+        )
     q0 = tuple(jnp.broadcast_to(jnp.clip(v, lo[i], hi[i]), (S,)) for i, v in enumerate(q0))
     e0 = jax.vmap(lambda q: weighted_error(walk(chain, q)))(q0)
     ones = jnp.ones((S,), dtype)
@@ -390,10 +402,14 @@ def ik(
         q_init = _check_broadcast(check_q(chain, q_init, "q_init").astype(dtype), batch, "q_init")
     if orientation_axis is not None and orientation_axis not in (0, 1, 2):
         raise ValueError(f"orientation_axis must be None, 0, 1 or 2, got {orientation_axis!r}")
+    if n > len(_KRONECKER):
+        raise ValueError(f"chain: ik supports up to {len(_KRONECKER)} joints, got {n}")
     fixed = tuple(int(i) for i in fixed_joints)
     for i in fixed:
         if not 0 <= i < n:
             raise ValueError(f"fixed_joints must hold indices in [0, {n}), got {fixed}")
+    if len(set(fixed)) == n:
+        raise ValueError(f"fixed_joints fixes all {n} joints: nothing left to solve for")
     if q_fixed is None:
         q_fixed = jnp.zeros((n,), dtype)
     else:
