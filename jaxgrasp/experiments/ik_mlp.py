@@ -132,6 +132,20 @@ def _split(cfg: Config, task: ik_mlp.Task):
     return n, (X[:n], o[:n]), (X[n:], o[n:]), q[n:]
 
 
+def _run_id(cfg: Config, m: ModelConfig, seed: int) -> str:
+    """Checkpoint folder name: a resumed run must have the same model, data and training
+    settings, so they are hashed into the name (another setting starts a fresh run)."""
+    import hashlib
+    import json
+
+    key = json.dumps(
+        [dataclasses.asdict(x) for x in (cfg.task, cfg.data, cfg.train, m)] + [cfg.robot],
+        sort_keys=True,
+        default=str,
+    )
+    return f"{m.name}_seed{seed}_{hashlib.sha1(key.encode()).hexdigest()[:10]}"
+
+
 def _model(m: ModelConfig, task: ik_mlp.Task) -> IKMLP:
     return IKMLP(
         n_out=len(task.predicted),
@@ -163,7 +177,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                 seed,
                 train,
                 test,
-                checkpoint_dir=str(out / "checkpoints" / f"{m.name}_seed{seed}"),
+                checkpoint_dir=str(out / "checkpoints" / _run_id(cfg, m, seed)),
                 progress=progress,
             )
             pos_mm, rot_deg = (np.asarray(v) for v in ik_mlp.errors(model, res.params, task, *test))
