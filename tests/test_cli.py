@@ -100,9 +100,21 @@ def test_reproduce_ik_mlp_tiny_run(tmp_path):
 
 def test_reproduce_resumes_only_the_same_setting(tmp_path):
     out = tmp_path / "run"
-    base = ["reproduce", "ik-mlp", "--no-progress", "--out", str(out), "--set", "data.n_samples=600",
-            "--set", "seeds=[0]", "--set", "refine_steps=[1]",
-            "--set", "models=[{name: tiny, depth: 2, width: 8}]"]
+    base = [
+        "reproduce",
+        "ik-mlp",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--set",
+        "data.n_samples=600",
+        "--set",
+        "seeds=[0]",
+        "--set",
+        "refine_steps=[1]",
+        "--set",
+        "models=[{name: tiny, depth: 2, width: 8}]",
+    ]
     assert cli.main(base + ["--set", "train.epochs=2"]) == 0
     assert cli.main(base + ["--set", "train.epochs=3"]) == 0  # another setting: a fresh run
     assert len(list((out / "checkpoints").iterdir())) == 2

@@ -137,3 +137,20 @@ def test_bad_task_arguments():
         make_task(chain, orientation_axis="w")
     with pytest.raises(ValueError, match="batch_size 4096 is larger"):
         Trainer(IKMLP(n_out=6), make_task(chain), TrainSettings(batch_size=4096), n_train=100)
+
+
+def test_six_joint_full_pose_variant():
+    """All joints predicted from position + two TCP axes; orientation error is the geodesic angle."""
+    chain = jg.robots.load("edo")
+    task6 = make_task(chain, fixed_joints={}, orientation_axis="zx")
+    assert task6.predicted == (0, 1, 2, 3, 4, 5) and task6.n_inputs == 9
+    q, X, o = ik_mlp.dataset(task6, jax.random.key(4), 600)
+    # at the true joints both error measures are zero (the rebuilt rotation is the TCP's)
+    pos_mm, rot_deg = ik_mlp.errors_from_q(task6, q, X, o)
+    assert float(jnp.max(pos_mm)) < 1e-3 and float(jnp.max(rot_deg)) < 0.05
+    model = IKMLP(n_out=6, depth=2, width=16)
+    trainer = Trainer(model, task6, TrainSettings(epochs=5, batch_size=100), 500)
+    res = trainer.fit(0, (X[:500], o[:500]), (X[500:], o[500:]), progress=False)
+    assert res.history["train_loss"][-1] < res.history["train_loss"][0]
+    with pytest.raises(ValueError, match="two distinct"):
+        make_task(chain, orientation_axis="zz")

@@ -234,7 +234,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                 fixed_joints=fixed,
                 q_fixed=task.q_fixed,
                 q_init=q_init,
-                orientation_axis=task.axis,  # the paper's task: position + one axis
+                # the MLP's task: position + one axis (paper D), or the full pose for two axes
+                orientation_axis=task.axis if len(task.axes) == 1 else None,
             )
             r = jg.ik(chain, T_target, **kw)
             jax.block_until_ready(r.q)

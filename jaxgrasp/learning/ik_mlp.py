@@ -58,7 +58,7 @@ class IKMLP(nn.Module):
     sine_omega: float = 1.0
 
     @nn.compact
-    def __call__(self, x: Float[Array, "... 6"]) -> Float[Array, "... n_out"]:
+    def __call__(self, x: Float[Array, "... d"]) -> Float[Array, "... n_out"]:
         act = ACTIVATIONS[self.activation]
         if self.activation == "sine":
             omega = self.sine_omega
@@ -80,7 +80,16 @@ class Task:
     cube_lo: Float[Array, "3"]  # [m]
     cube_hi: Float[Array, "3"]  # [m]
     predicted: tuple[int, ...] = struct.field(pytree_node=False)
-    axis: int = struct.field(pytree_node=False, default=2)
+    axes: tuple[int, ...] = struct.field(pytree_node=False, default=(2,))
+
+    @property
+    def axis(self) -> int:
+        """The first (for paper D: the only) orientation axis."""
+        return self.axes[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return 3 + 3 * len(self.axes)
 
     @property
     def q_lo(self):
@@ -100,7 +109,9 @@ def make_task(
     orientation_axis: str = "z",
 ) -> Task:
     """Validated Task. ``fixed_joints`` maps 0-based joint index -> value [rad] (paper D:
-    {3: 0.0, 5: 0.0}); all other joints are predicted."""
+    {3: 0.0, 5: 0.0}); all other joints are predicted. ``orientation_axis``: the TCP axis whose
+    direction is the orientation input (paper D: "z", the approach axis), or two axes ("zx") for
+    the full rotation, e.g. when all six joints are predicted."""
     n = chain.n_joints
     fixed = dict(fixed_joints or {})
     for i, v in fixed.items():
@@ -114,8 +125,15 @@ def make_task(
     lo, hi = np.asarray(cube_lo, float), np.asarray(cube_hi, float)
     if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
         raise ValueError(f"cube_lo / cube_hi must be 3-vectors with lo < hi, got {lo}, {hi}")
-    if orientation_axis not in AXES:
-        raise ValueError(f"orientation_axis must be one of {list(AXES)}, got {orientation_axis!r}")
+    if not (
+        1 <= len(orientation_axis) <= 2
+        and set(orientation_axis) <= set(AXES)
+        and len(set(orientation_axis)) == len(orientation_axis)
+    ):
+        raise ValueError(
+            f"orientation_axis must be one axis of {list(AXES)} (paper D: 'z') or two distinct "
+            f"ones such as 'zx' (the full rotation), got {orientation_axis!r}"
+        )
     q_fixed = np.zeros(n)
     for i, v in fixed.items():
         q_fixed[int(i)] = float(v)
@@ -126,7 +144,7 @@ def make_task(
         cube_lo=jnp.asarray(lo, dt),
         cube_hi=jnp.asarray(hi, dt),
         predicted=predicted,
-        axis=AXES[orientation_axis],
+        axes=tuple(AXES[a] for a in orientation_axis),
     )
 
 
@@ -137,8 +155,9 @@ def full_q(task: Task, q_pred: Float[Array, "... k"]) -> Float[Array, "... n"]:
 
 
 def pose_features(task: Task, T_base_tcp: Float[Array, "... 4 4"]):
-    """(position X [m], unit orientation vector o) of TCP poses."""
-    return T_base_tcp[..., :3, 3], T_base_tcp[..., :3, task.axis]
+    """(position X (..., 3) [m], unit orientation vectors o (..., 3 k), the task's k axes)."""
+    o = jnp.concatenate([T_base_tcp[..., :3, a] for a in task.axes], axis=-1)
+    return T_base_tcp[..., :3, 3], o
 
 
 def normalise_input(task: Task, X, o) -> Float[Array, "... 6"]:
@@ -194,7 +213,8 @@ def loss_terms(model: IKMLP, params, task: Task, X, o):
     """Per-sample (position error [m], 1 - <o, o_hat>) of eq. 5."""
     T_hat = jg.fk(task.chain, predict_q(model, params, task, X, o))
     X_hat, o_hat = pose_features(task, T_hat)
-    return jg.se3.safe_norm(X - X_hat), 1.0 - jnp.sum(o * o_hat, axis=-1)
+    # one (1 - <o, o_hat>) term per orientation axis (paper D: one)
+    return jg.se3.safe_norm(X - X_hat), len(task.axes) - jnp.sum(o * o_hat, axis=-1)
 
 
 def loss(model: IKMLP, params, task: Task, X, o, weights=None) -> Array:
@@ -212,7 +232,19 @@ def errors(model: IKMLP, params, task: Task, X, o):
 
 
 def errors_from_q(task: Task, q, X, o):
-    """Per-sample (position error [mm], angle between o and the TCP axis [deg]) at joints q."""
-    X_hat, o_hat = pose_features(task, jg.fk(task.chain, q))
-    cos = jnp.clip(jnp.sum(o * o_hat, axis=-1), -1.0, 1.0)
-    return 1e3 * jnp.linalg.norm(X - X_hat, axis=-1), jnp.rad2deg(jnp.arccos(cos))
+    """Per-sample (position error [mm], orientation error [deg]) at joints q: the angle between
+    o and the TCP axis for one axis; the geodesic angle of the full rotation for two."""
+    T_hat = jg.fk(task.chain, q)
+    X_hat, o_hat = pose_features(task, T_hat)
+    pos_mm = 1e3 * jnp.linalg.norm(X - X_hat, axis=-1)
+    if len(task.axes) == 1:
+        cos = jnp.clip(jnp.sum(o * o_hat, axis=-1), -1.0, 1.0)
+        return pos_mm, jnp.rad2deg(jnp.arccos(cos))
+    # two axes a, b (right-handed order a, b, a x b up to a sign): rebuild R and compare
+    a, b = o[..., :3], o[..., 3:6]
+    R_cols = {task.axes[0]: a, task.axes[1]: b}
+    third = 3 - task.axes[0] - task.axes[1]
+    c = jnp.cross(R_cols[(third + 1) % 3], R_cols[(third + 2) % 3])
+    R_cols[third] = c
+    R = jnp.stack([R_cols[0], R_cols[1], R_cols[2]], axis=-1)
+    return pos_mm, jnp.rad2deg(jg.se3.rotation_angle(R, T_hat[..., :3, :3]))

@@ -75,7 +75,8 @@ class Trainer:
         self._eval = jax.jit(self._eval_impl)
 
     def init_state(self, seed: int) -> dict:
-        params = self.model.init(jax.random.key(seed), jnp.zeros((1, 6), self.task.q_fixed.dtype))
+        x0 = jnp.zeros((1, self.task.n_inputs), self.task.q_fixed.dtype)
+        params = self.model.init(jax.random.key(seed), x0)
         E = self.s.epochs
         return {
             "params": params,
