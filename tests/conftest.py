@@ -18,3 +18,15 @@ def random_q(chain, n: int, seed: int = 0) -> np.ndarray:
     """(n, dof) joint angles uniform inside the chain's limits, NumPy float64."""
     lo, hi = np.asarray(chain.lower, np.float64), np.asarray(chain.upper, np.float64)
     return np.random.default_rng(seed).uniform(lo, hi, (n, lo.shape[0]))
+
+
+def toy_modified_chain(**extra) -> jg.DHChain:
+    """A 4-joint modified (Craig) DH chain with a reversed joint, for convention tests."""
+    return jg.dh_chain(
+        d=[0.1, 0.0, 0.2, 0.25],
+        a=[0.0, 0.05, 0.3, 0.0],
+        alpha=[0.0, -1.2, 0.0, 1.3],
+        sign=[1, -1, 1, 1],
+        convention="modified",
+        **extra,
+    )

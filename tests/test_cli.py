@@ -60,6 +60,24 @@ def test_bad_arguments():
     assert cli.main(["bench", "kinematics", "--robot", "kuka"]) == 2
 
 
+def _tiny_reproduce_args(out, *more):
+    """A real but tiny ik-mlp run: 600 poses, a 2 x 8 network."""
+    return [
+        "reproduce",
+        "ik-mlp",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--set",
+        "data.n_samples=600",
+        "--set",
+        "refine_steps=[1]",
+        "--set",
+        "models=[{name: tiny, depth: 2, width: 8}]",
+        *more,
+    ]
+
+
 def test_reproduce_list_and_bad_config(tmp_path, capsys):
     assert cli.main(["reproduce", "--list"]) == 0
     assert "ik-mlp" in capsys.readouterr().out
@@ -71,23 +89,7 @@ def test_reproduce_list_and_bad_config(tmp_path, capsys):
 def test_reproduce_ik_mlp_tiny_run(tmp_path):
     """End to end: results.json rows, report.md and PNGs (a tiny real training run)."""
     out = tmp_path / "run"
-    argv = [
-        "reproduce",
-        "ik-mlp",
-        "--no-progress",
-        "--out",
-        str(out),
-        "--set",
-        "train.epochs=2",
-        "--set",
-        "data.n_samples=600",
-        "--set",
-        "seeds=[0, 1]",
-        "--set",
-        "refine_steps=[1]",
-        "--set",
-        "models=[{name: tiny, depth: 2, width: 8}]",
-    ]
+    argv = _tiny_reproduce_args(out, "--set", "train.epochs=2", "--set", "seeds=[0, 1]")
     assert cli.main(argv) == 0
     result = json.loads((out / "results.json").read_text())
     assert {"metric", "unit", "paper", "ours"} <= set(result["rows"][0])
@@ -100,21 +102,7 @@ def test_reproduce_ik_mlp_tiny_run(tmp_path):
 
 def test_reproduce_resumes_only_the_same_setting(tmp_path):
     out = tmp_path / "run"
-    base = [
-        "reproduce",
-        "ik-mlp",
-        "--no-progress",
-        "--out",
-        str(out),
-        "--set",
-        "data.n_samples=600",
-        "--set",
-        "seeds=[0]",
-        "--set",
-        "refine_steps=[1]",
-        "--set",
-        "models=[{name: tiny, depth: 2, width: 8}]",
-    ]
+    base = _tiny_reproduce_args(out, "--set", "seeds=[0]")
     assert cli.main(base + ["--set", "train.epochs=2"]) == 0
     assert cli.main(base + ["--set", "train.epochs=3"]) == 0  # another setting: a fresh run
     assert len(list((out / "checkpoints").iterdir())) == 2

@@ -8,7 +8,7 @@ import pytest
 import jaxgrasp as jg
 
 from . import dh_oracle
-from .conftest import ROBOTS, random_q
+from .conftest import ROBOTS, random_q, toy_modified_chain
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -28,13 +28,8 @@ def test_fk_float32_close_to_oracle():
 
 
 def test_modified_dh_matches_oracle(x64):
-    c = jg.dh_chain(
-        d=[0.1, 0.0, 0.2, 0.25],
-        a=[0.0, 0.05, 0.3, 0.0],
-        alpha=[0.0, -1.2, 0.0, 1.3],
+    c = toy_modified_chain(
         offset=[0.1, -0.2, 0.0, 0.4],
-        sign=[1, -1, 1, 1],
-        convention="modified",
         tool=np.array([[1, 0, 0, 0.01], [0, 0, -1, 0.02], [0, 1, 0, 0.03], [0, 0, 0, 1.0]]),
     )
     q = random_q(c, 50, seed=3)

@@ -135,12 +135,14 @@ def test_bad_task_arguments():
         make_task(chain, fixed_joints={3: 10.0})
     with pytest.raises(ValueError, match="orientation_axis"):
         make_task(chain, orientation_axis="w")
+    with pytest.raises(ValueError, match="activation must be one of"):
+        IKMLP(n_out=4, activation="swish").init(jax.random.key(0), jnp.zeros((1, 6)))
     with pytest.raises(ValueError, match="batch_size 4096 is larger"):
         Trainer(IKMLP(n_out=6), make_task(chain), TrainSettings(batch_size=4096), n_train=100)
 
 
 def test_six_joint_full_pose_variant():
-    """All joints predicted from position + two TCP axes; orientation error is the geodesic angle."""
+    """All joints from position + two TCP axes; the orientation error is the geodesic angle."""
     chain = jg.robots.load("edo")
     task6 = make_task(chain, fixed_joints={}, orientation_axis="zx")
     assert task6.predicted == (0, 1, 2, 3, 4, 5) and task6.n_inputs == 9

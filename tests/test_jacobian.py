@@ -8,7 +8,7 @@ import pytest
 import jaxgrasp as jg
 
 from . import dh_oracle
-from .conftest import ROBOTS, random_q
+from .conftest import ROBOTS, random_q, toy_modified_chain
 
 
 def _autodiff_jacobian(chain, q, mode):
@@ -56,13 +56,7 @@ def test_jacobian_three_ways(x64, name):
 
 
 def test_modified_dh_jacobian(x64):
-    c = jg.dh_chain(
-        d=[0.1, 0.0, 0.2, 0.25],
-        a=[0.0, 0.05, 0.3, 0.0],
-        alpha=[0.0, -1.2, 0.0, 1.3],
-        sign=[1, -1, 1, 1],
-        convention="modified",
-    )
+    c = toy_modified_chain()
     for q in random_q(c, 3, seed=8):
         np.testing.assert_allclose(
             np.asarray(jg.jacobian(c, q)), _finite_difference_jacobian(c, q), atol=1e-7

@@ -7,7 +7,7 @@ import pytest
 
 import jaxgrasp as jg
 
-from .conftest import ROBOTS, random_q
+from .conftest import ROBOTS, random_q, toy_modified_chain
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -27,15 +27,7 @@ def test_mujoco_and_mjx_equal_fk(x64, name):
 
 
 def test_joint_ranges_and_modified_dh(x64):
-    c = jg.dh_chain(
-        d=[0.1, 0.0, 0.2, 0.25],
-        a=[0.0, 0.05, 0.3, 0.0],
-        alpha=[0.0, -1.2, 0.0, 1.3],
-        sign=[1, -1, 1, 1],
-        lower=[-1, -2, -0.5, -3],
-        upper=[1, 2, 0.5, 3],
-        convention="modified",
-    )
+    c = toy_modified_chain(lower=[-1, -2, -0.5, -3], upper=[1, 2, 0.5, 3])
     model = jg.sim.load_model(c, actuators=True)
     np.testing.assert_allclose(model.jnt_range, np.stack([c.lower, c.upper], 1))
     assert model.nu == 4 and model.nq == 4
@@ -65,6 +57,8 @@ def test_bad_arguments():
     c = jg.robots.load("edo")
     with pytest.raises(ValueError, match="link_radius"):
         jg.sim.to_mjcf(c, link_radius=0)
+    with pytest.raises(ValueError, match="camera_fovy_deg"):
+        jg.sim.to_mjcf(c, T_flange_cam=np.eye(4), camera_fovy_deg=180)
     with pytest.raises(ValueError, match="T_flange_cam"):
         jg.sim.to_mjcf(c, T_flange_cam=np.ones((4, 4)))
     with pytest.raises(ValueError, match="site 'nope'"):

@@ -59,6 +59,10 @@ class IKMLP(nn.Module):
 
     @nn.compact
     def __call__(self, x: Float[Array, "... d"]) -> Float[Array, "... n_out"]:
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(
+                f"activation must be one of {list(ACTIVATIONS)}, got {self.activation!r}"
+            )
         act = ACTIVATIONS[self.activation]
         if self.activation == "sine":
             omega = self.sine_omega

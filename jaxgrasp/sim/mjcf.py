@@ -110,6 +110,8 @@ def to_mjcf(
         raise ValueError(f"chain must be a DHChain, got {type(chain)}")
     if not (np.isfinite(link_radius) and link_radius > 0):
         raise ValueError(f"link_radius must be positive, got {link_radius}")
+    if not 0 < float(camera_fovy_deg) < 180:
+        raise ValueError(f"camera_fovy_deg must be in (0, 180), got {camera_fovy_deg}")
     pre, post = dh_pre_post(chain)
     sign = np.asarray(chain.sign, np.float64)
     lower, upper = np.asarray(chain.lower, np.float64), np.asarray(chain.upper, np.float64)
