@@ -23,7 +23,7 @@ from jaxgrasp.kinematics import (
 
 __version__ = "0.1.0"
 
-_LAZY = ("sim", "bench", "learning")
+_LAZY = ("sim", "bench", "learning", "perception")
 
 __all__ = [
     "DHChain",
@@ -37,6 +37,7 @@ __all__ = [
     "jacobian",
     "learning",
     "link_frames",
+    "perception",
     "robots",
     "se3",
     "sim",

@@ -1,0 +1,22 @@
+"""The OpenCV boundary (papers A and C): image enhancement, segmentation, contour geometry and
+camera models. This is the only package that imports cv2; outputs are NumPy arrays (turn them
+into JAX arrays with jnp.asarray where the math continues). Nothing here runs on the GPU machine
+(the OpenCV wheels are too large to travel)."""
+
+from jaxgrasp.perception.camera import PinholeCamera, fov_from_dfov, homography
+from jaxgrasp.perception.enhance import clahe
+from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
+from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
+
+__all__ = [
+    "PinholeCamera",
+    "ShapeMoments",
+    "clahe",
+    "clean_mask",
+    "fov_from_dfov",
+    "homography",
+    "largest_contour",
+    "orientation_class",
+    "otsu_mask",
+    "shape_moments",
+]

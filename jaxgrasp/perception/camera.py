@@ -1,0 +1,95 @@
+"""Pinhole camera models and plane homographies (papers A, C, D).
+
+A camera is given by its resolution and diagonal field of view (the webcams' data sheets: C920
+78 deg, C270 55 deg). For a pinhole, tan(HFoV / 2) = (w / d) tan(DFoV / 2) with d the image
+diagonal in pixels; for a 4:3 image w / d = cos(atan(3 / 4)) = 0.8, which is paper A's eq. 8.
+Camera frame: OpenCV convention, x right, y down, z along the optical axis; metres.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+
+def fov_from_dfov(width: int, height: int, dfov_deg: float) -> tuple[float, float]:
+    """(HFoV, VFoV) [deg] of a pinhole camera with this resolution and diagonal FoV."""
+    _check_size(width, height)
+    if not 0 < dfov_deg < 180:
+        raise ValueError(f"dfov_deg must be in (0, 180), got {dfov_deg}")
+    d = np.hypot(width, height)
+    t = np.tan(np.deg2rad(dfov_deg) / 2)
+    return (
+        float(np.rad2deg(2 * np.arctan(t * width / d))),
+        float(np.rad2deg(2 * np.arctan(t * height / d))),
+    )
+
+
+def _check_size(width, height):
+    if int(width) < 1 or int(height) < 1:
+        raise ValueError(f"width and height must be >= 1 pixel, got {width} x {height}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PinholeCamera:
+    """Ideal pinhole (no distortion): focal lengths and principal point in pixels."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def from_dfov(cls, width: int, height: int, dfov_deg: float) -> PinholeCamera:
+        """Square pixels, principal point at the image centre."""
+        hfov, _ = fov_from_dfov(width, height, dfov_deg)
+        f = (width / 2) / np.tan(np.deg2rad(hfov) / 2)
+        return cls(int(width), int(height), float(f), float(f), (width - 1) / 2, (height - 1) / 2)
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+    def project(self, p_cam: np.ndarray) -> np.ndarray:
+        """(..., 3) points in the camera frame [m] -> (..., 2) pixels; points at z <= 0 raise."""
+        p = np.asarray(p_cam, np.float64)
+        if p.shape[-1:] != (3,):
+            raise ValueError(f"p_cam must have shape (..., 3), got {p.shape}")
+        if not np.all(np.isfinite(p)) or np.any(p[..., 2] <= 0):
+            raise ValueError("p_cam must be finite and in front of the camera (z > 0)")
+        return np.stack(
+            [self.fx * p[..., 0] / p[..., 2] + self.cx, self.fy * p[..., 1] / p[..., 2] + self.cy],
+            axis=-1,
+        )
+
+    def backproject(self, uv: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        """(..., 2) pixels and (...) depths z [m] -> (..., 3) points in the camera frame [m]."""
+        uv = np.asarray(uv, np.float64)
+        z = np.asarray(depth_m, np.float64)
+        if uv.shape[-1:] != (2,):
+            raise ValueError(f"uv must have shape (..., 2), got {uv.shape}")
+        if z.shape != uv.shape[:-1]:
+            raise ValueError(f"depth_m must have shape {uv.shape[:-1]}, got {z.shape}")
+        x = (uv[..., 0] - self.cx) / self.fx * z
+        y = (uv[..., 1] - self.cy) / self.fy * z
+        return np.stack([x, y, z], axis=-1)
+
+
+def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
+    """3x3 homography H (H[2, 2] = 1) with dst ~ H src, from >= 4 point pairs, no three of the
+    first four collinear (paper D: camera pixels -> robot table coordinates)."""
+    src, dst = np.asarray(src_xy, np.float64), np.asarray(dst_xy, np.float64)
+    if src.ndim != 2 or src.shape[1] != 2 or src.shape != dst.shape:
+        raise ValueError(f"src_xy and dst_xy must both be (N, 2), got {src.shape}, {dst.shape}")
+    if src.shape[0] < 4:
+        raise ValueError(f"homography needs at least 4 point pairs, got {src.shape[0]}")
+    if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
+        raise ValueError("src_xy and dst_xy must be finite")
+    H, _ = cv2.findHomography(src, dst, method=0)
+    if H is None or not np.all(np.isfinite(H)):
+        raise ValueError("points are degenerate (collinear): no homography")
+    return H / H[2, 2]

@@ -1,0 +1,165 @@
+"""The OpenCV boundary against closed forms and independent checks (cv2.moments, eq. 8)."""
+
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from jaxgrasp import perception as P
+
+
+def _ellipse_mask(a=120, b=50, angle_deg=30.0, centre=(320, 240), size=(480, 640)):
+    m = np.zeros(size, np.uint8)
+    cv2.ellipse(m, centre, (a, b), angle_deg, 0, 360, 255, -1)
+    return m
+
+
+def test_import_jaxgrasp_loads_neither_cv2_nor_mujoco():
+    code = "import sys, jaxgrasp; print('cv2' in sys.modules, 'mujoco' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_moments_of_ellipse_closed_form():
+    a, b, angle = 120, 50, 30.0
+    mom = P.shape_moments(_ellipse_mask(a, b, angle))
+    # cv2.ellipse fills boundary pixels too: about 1.4% more than pi a b at this size
+    assert abs(mom.area - np.pi * a * b) / (np.pi * a * b) < 0.02
+    np.testing.assert_allclose(mom.centroid, (320, 240), atol=0.5)
+    # cv2.ellipse's angle turns clockwise on screen: +x towards +y, as our theta
+    assert abs(np.rad2deg(mom.theta) - angle) < 0.5
+    assert abs(mom.major_var - a * a / 4) / (a * a / 4) < 0.02  # variance of a filled ellipse
+    assert abs(mom.eccentricity - np.sqrt(1 - (b / a) ** 2)) < 0.01
+    assert mom.orientation_class == "left_diagonal"
+
+
+def test_moments_match_cv2_for_mask_and_contour():
+    m = _ellipse_mask(90, 40, -50.0)
+    ref = cv2.moments(m, binaryImage=True)
+    mom = P.shape_moments(m)
+    assert abs(mom.area - ref["m00"]) < 1e-6
+    np.testing.assert_allclose(mom.centroid, (ref["m10"] / ref["m00"], ref["m01"] / ref["m00"]))
+    np.testing.assert_allclose(
+        [mom.mu20, mom.mu02, mom.mu11],
+        [ref["mu20"] / ref["m00"], ref["mu02"] / ref["m00"], ref["mu11"] / ref["m00"]],
+        rtol=1e-9,
+    )
+    contour = P.largest_contour(m)
+    ref_c = cv2.moments(contour.reshape(-1, 1, 2))
+    mom_c = P.shape_moments(contour)
+    assert abs(mom_c.area - ref_c["m00"]) < 1e-6
+    np.testing.assert_allclose(mom_c.mu11, ref_c["mu11"] / ref_c["m00"], rtol=1e-9)
+    assert mom_c.orientation_class == "right_diagonal"
+
+
+@pytest.mark.parametrize(
+    "deg, cls",
+    [
+        (0, "horizontal"),
+        (10, "horizontal"),
+        (-80, "vertical"),
+        (90, "vertical"),
+        (45, "left_diagonal"),
+        (-45, "right_diagonal"),
+    ],
+)
+def test_orientation_classes(deg, cls):
+    assert P.orientation_class(np.deg2rad(deg)) == cls
+
+
+def test_rectangle_contour_simple_vs_none_and_disk():
+    m = np.zeros((200, 300), np.uint8)
+    m[50:150, 40:260] = 255
+    simple, full = P.largest_contour(m, approx="simple"), P.largest_contour(m, approx="none")
+    assert simple.shape == (4, 2) and full.shape[0] > 600
+    mom = P.shape_moments(simple)
+    assert abs(mom.theta) < 1e-9 and mom.orientation_class == "horizontal"
+    disk = np.zeros((200, 200), np.uint8)
+    cv2.circle(disk, (100, 100), 60, 255, -1)
+    assert P.shape_moments(disk).eccentricity < 0.05
+
+
+def test_largest_contour_picks_the_biggest_region():
+    m = np.zeros((200, 300), np.uint8)
+    m[10:30, 10:30] = 255
+    m[100:180, 100:250] = 255
+    c = P.largest_contour(m)
+    assert c[:, 0].min() == 100 and c[:, 1].max() == 179
+
+
+def test_otsu_and_clean_mask_recover_a_noisy_ellipse():
+    rng = np.random.default_rng(0)
+    truth = _ellipse_mask(220, 130, 20.0) > 0
+    grey = np.where(truth, 170, 70).astype(np.float64) + rng.normal(0, 20, truth.shape)
+    grey = np.clip(grey, 0, 255).astype(np.uint8)
+    raw = P.otsu_mask(grey) > 0
+    cleaned = P.clean_mask(P.otsu_mask(grey)) > 0
+    iou = lambda m: np.sum(m & truth) / np.sum(m | truth)  # noqa: E731
+    assert iou(raw) > 0.9 and iou(cleaned) > iou(raw) and iou(cleaned) > 0.97
+
+
+def test_clahe_raises_local_contrast():
+    x = np.linspace(0, 1, 320)[None, :] * np.ones((240, 1))
+    low = (100 + 20 * np.sin(40 * x) * x).astype(np.uint8)  # a faint pattern, low contrast
+    out = P.clahe(low, clip_limit=4.0)
+    assert out.shape == low.shape and out.dtype == np.uint8 and out.std() > 2 * low.std()
+    colour = np.stack([low, low, low], axis=-1)
+    out_c = P.clahe(colour)
+    assert out_c.shape == colour.shape and out_c.std() > low.std()
+
+
+@pytest.mark.parametrize("dfov, w, h", [(78.0, 640, 480), (55.0, 640, 480)])
+def test_fov_matches_paper_a_eq8(dfov, w, h):
+    hfov, vfov = P.fov_from_dfov(w, h, dfov)
+    alpha = np.arctan(3 / 4)  # eq. 8, a 4:3 image
+    t = np.tan(np.deg2rad(dfov) / 2)
+    assert abs(hfov - np.rad2deg(2 * np.arctan(t * np.cos(alpha)))) < 1e-9
+    assert abs(vfov - np.rad2deg(2 * np.arctan(t * np.sin(alpha)))) < 1e-9
+
+
+def test_project_backproject_round_trip():
+    cam = P.PinholeCamera.from_dfov(640, 480, 78.0)
+    rng = np.random.default_rng(1)
+    p = np.column_stack(
+        [rng.uniform(-0.2, 0.2, 50), rng.uniform(-0.2, 0.2, 50), rng.uniform(0.3, 0.7, 50)]
+    )
+    uv = cam.project(p)
+    np.testing.assert_allclose(cam.backproject(uv, p[:, 2]), p, atol=1e-12)
+    corner = cam.project(
+        np.array([[np.tan(np.deg2rad(P.fov_from_dfov(640, 480, 78)[0]) / 2), 0.0, 1.0]])
+    )
+    assert abs(corner[0, 0] - (cam.cx + 320)) < 1e-9  # the HFoV edge maps to the image edge
+
+
+def test_homography_recovers_known_one():
+    H_true = np.array([[0.9, 0.1, 30.0], [-0.05, 1.1, -12.0], [1e-4, 2e-4, 1.0]])
+    src = np.array([[0, 0], [640, 0], [640, 480], [0, 480], [320, 240], [100, 400]], float)
+    dst_h = np.column_stack([src, np.ones(len(src))]) @ H_true.T
+    dst = dst_h[:, :2] / dst_h[:, 2:]
+    np.testing.assert_allclose(P.homography(src[:4], dst[:4]), H_true, atol=1e-8)
+    np.testing.assert_allclose(P.homography(src, dst), H_true, atol=1e-8)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="image must be uint8"):
+        P.clahe(np.zeros((10, 10), np.float32))
+    with pytest.raises(ValueError, match=r"image must have shape \(H, W\)"):
+        P.clahe(np.zeros((10, 10, 2), np.uint8))
+    with pytest.raises(ValueError, match="clip_limit"):
+        P.clahe(np.zeros((10, 10), np.uint8), clip_limit=0)
+    with pytest.raises(ValueError, match="mask is empty"):
+        P.largest_contour(np.zeros((10, 10), np.uint8))
+    with pytest.raises(ValueError, match="at least 3 points"):
+        P.shape_moments(np.array([[0.0, 0.0], [1.0, 1.0]]))
+    with pytest.raises(ValueError, match="zero area"):
+        P.shape_moments(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]))
+    with pytest.raises(ValueError, match="grey must have shape"):
+        P.otsu_mask(np.zeros((10, 10, 3), np.uint8))
+    with pytest.raises(ValueError, match="at least 4 point pairs"):
+        P.homography(np.zeros((3, 2)), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="in front of the camera"):
+        P.PinholeCamera.from_dfov(640, 480, 78).project(np.array([0.0, 0.0, -1.0]))
+    with pytest.raises(ValueError, match="dfov_deg"):
+        P.fov_from_dfov(640, 480, 180)
