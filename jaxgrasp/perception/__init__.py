@@ -7,16 +7,24 @@ from jaxgrasp.perception.camera import PinholeCamera, fov_from_dfov, homography
 from jaxgrasp.perception.enhance import clahe
 from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
 from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
+from jaxgrasp.perception.stereo import (
+    depth_from_disparity,
+    num_disparities_for_baseline,
+    stereo_disparity,
+)
 
 __all__ = [
     "PinholeCamera",
     "ShapeMoments",
     "clahe",
     "clean_mask",
+    "depth_from_disparity",
     "fov_from_dfov",
     "homography",
     "largest_contour",
+    "num_disparities_for_baseline",
     "orientation_class",
     "otsu_mask",
     "shape_moments",
+    "stereo_disparity",
 ]
