@@ -154,6 +154,12 @@ class Trainer:
                 start = int(state["epoch"])
         X_tr, o_tr = train
         X_te, o_te = test
+        k = self.task.n_inputs - 3
+        for name, (X, o) in (("train", train), ("test", test)):
+            if X.ndim != 2 or X.shape[1] != 3 or o.shape != X.shape[:1] + (k,):
+                raise ValueError(f"{name} must be (X (N, 3), o (N, {k})), got {X.shape}, {o.shape}")
+            if not (np.all(np.isfinite(np.asarray(X))) and np.all(np.isfinite(np.asarray(o)))):
+                raise ValueError(f"{name} poses must be finite")
         params, opt_state, history = state["params"], state["opt_state"], state["history"]
         base_key = jax.random.key(seed + 1_000_003)
         bar = tqdm(
