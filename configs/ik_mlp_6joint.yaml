@@ -10,4 +10,4 @@ models:
   - {name: residual_sine_6joint, depth: 5, width: 81, residual: true, activation: sine}
 seeds: [0, 1, 2]
 refine_steps: [1, 2, 3, 5]
-quick: ["train.epochs=100", "train.checkpoint_every=50"]
+quick: ["train.epochs=100", "train.checkpoint_every=50", "throughput_batch=20000"]

@@ -7,4 +7,4 @@ train: {epochs: 1500, batch_size: 256, learning_rate: 0.003, final_lr_fraction: 
 models:
   - {name: plain_sine, depth: 5, width: 81, residual: false, activation: sine, paper_pos_mm: 24.0, paper_rot_deg: 2.3}
 seeds: [0, 1, 2]
-quick: ["train.epochs=100", "train.checkpoint_every=50"]
+quick: ["train.epochs=100", "train.checkpoint_every=50", "throughput_batch=20000"]

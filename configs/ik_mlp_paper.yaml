@@ -22,4 +22,4 @@ models:
 seeds: [0, 1, 2]
 refine_steps: [1, 2, 3, 5]
 # --quick: a real but small run for the 2-core CPU (under 3 minutes)
-quick: ["train.epochs=100", "train.checkpoint_every=50"]
+quick: ["train.epochs=100", "train.checkpoint_every=50", "throughput_batch=20000"]

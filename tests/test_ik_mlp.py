@@ -156,3 +156,24 @@ def test_six_joint_full_pose_variant():
     assert res.history["train_loss"][-1] < res.history["train_loss"][0]
     with pytest.raises(ValueError, match="two distinct"):
         make_task(chain, orientation_axis="zz")
+
+
+def test_hypotheses_predict_the_candidate_closest_in_fk(task, data):
+    _, X, o = data
+    X, o = X[:64], o[:64]
+    model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
+    params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
+    cand = np.asarray(ik_mlp.candidates_q(model, params, task, X, o), np.float64)  # (64, 3, 6)
+    assert cand.shape == (64, 3, 6)
+    T = dh_oracle.fk(task.chain, cand.reshape(-1, 6)).reshape(64, 3, 4, 4)
+    per = np.linalg.norm(np.asarray(X)[:, None] - T[..., :3, 3], axis=-1) + (
+        1.0 - np.sum(np.asarray(o)[:, None] * T[..., :3, 2], axis=-1)
+    )
+    best = np.argmin(per, axis=1)
+    assert len(set(best.tolist())) > 1  # the test means something: different winners
+    q = np.asarray(ik_mlp.predict_q(model, params, task, X, o))
+    np.testing.assert_allclose(q, cand[np.arange(64), best], atol=1e-6)
+    expected = np.mean((1 - ik_mlp.WTA_RELAX) * per.min(1) + ik_mlp.WTA_RELAX * per.mean(1))
+    assert abs(float(ik_mlp.loss(model, params, task, X, o)) - expected) < 1e-5
+    with pytest.raises(ValueError, match="hypotheses"):
+        IKMLP(n_out=4, hypotheses=0).init(jax.random.key(0), jnp.zeros((1, 6)))

@@ -44,6 +44,7 @@ class ModelConfig:
     residual: bool = True
     activation: str = "sine"
     sine_omega: float = 1.0
+    hypotheses: int = 1  # candidates per pose (winner-take-all; 1 = the paper)
     paper_pos_mm: float | None = None  # Table 3
     paper_rot_deg: float | None = None
 
@@ -69,6 +70,7 @@ class Config:
     models: list[ModelConfig] = dataclasses.field(default_factory=list)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2])
     refine_steps: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 5])
+    throughput_batch: int = 100_000  # targets per timed refinement call
     quick: list[str] = dataclasses.field(default_factory=list)  # overrides applied by --quick
 
     def __post_init__(self):
@@ -84,7 +86,11 @@ class Config:
             raise ValueError(
                 f"data.train_fraction must be in (0, 1), got {self.data.train_fraction}"
             )
+        if self.throughput_batch < 1:
+            raise ValueError(f"throughput_batch must be >= 1, got {self.throughput_batch}")
         for m in self.models:
+            if m.hypotheses < 1:
+                raise ValueError(f"models[{m.name}].hypotheses must be >= 1, got {m.hypotheses}")
             if m.activation not in ik_mlp.ACTIVATIONS:
                 raise ValueError(
                     f"models[{m.name}].activation must be one of "
@@ -154,6 +160,7 @@ def _model(m: ModelConfig, task: ik_mlp.Task) -> IKMLP:
         residual=m.residual,
         activation=m.activation,
         sine_omega=m.sine_omega,
+        hypotheses=m.hypotheses,
     )
 
 
@@ -222,53 +229,62 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     model, params, stats = per_model[first.name]
     X_te, o_te = test
     T_target = jg.fk(chain, q_test)
-    q_mlp = ik_mlp.predict_q(model, params, task, X_te, o_te)
     fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
+    # Throughput is timed on the test targets tiled to ``throughput_batch`` (the test set alone
+    # is too small to fill a GPU); the MLP seed's time includes the MLP's forward pass.
+    reps = -(-cfg.throughput_batch // X_te.shape[0])
+    tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))[: cfg.throughput_batch]  # noqa: E731
+    X_big, o_big, T_big = tile(X_te), tile(o_te), tile(T_target)
+    predict = jax.jit(lambda X, o: ik_mlp.predict_q(model, params, task, X, o))
     refine = []
     for k in cfg.refine_steps:
-        for start_name, q_init in (("MLP seed", q_mlp), ("random seed", None)):
-            kw = dict(
-                key=jax.random.key(7),
-                num_seeds=1,
-                max_iters=int(k),
-                fixed_joints=fixed,
-                q_fixed=task.q_fixed,
-                q_init=q_init,
-                # the MLP's task: position + one axis (paper D), or the full pose for two axes
-                orientation_axis=task.axis if len(task.axes) == 1 else None,
-            )
-            r = jg.ik(chain, T_target, **kw)
-            jax.block_until_ready(r.q)
-            t0 = time.perf_counter()
-            r = jg.ik(chain, T_target, **kw)
-            jax.block_until_ready(r.q)
-            dt = time.perf_counter() - t0
+        kw = dict(
+            key=jax.random.key(7),
+            num_seeds=1,
+            max_iters=int(k),
+            fixed_joints=fixed,
+            q_fixed=task.q_fixed,
+            # the MLP's task: position + one axis (paper D), or the full pose for two axes
+            orientation_axis=task.axis if len(task.axes) == 1 else None,
+        )
+        for start_name, use_mlp in (("MLP seed", True), ("random seed", False)):
+
+            def solve(X, o, T, use_mlp=use_mlp, kw=kw):
+                q_init = predict(X, o) if use_mlp else None
+                return jg.ik(chain, T, q_init=q_init, **kw)
+
+            r = solve(X_te, o_te, T_target)
             pos_mm, rot_deg = (np.asarray(v) for v in ik_mlp.errors_from_q(task, r.q, X_te, o_te))
+            jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile at the big size
+            times = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                jax.block_until_ready(solve(X_big, o_big, T_big).q)
+                times.append(time.perf_counter() - t0)
+            solves_per_s = cfg.throughput_batch / float(np.median(times))
             refine.append(
                 {
                     "k": int(k),
                     "start": start_name,
                     "pos": _percentiles(pos_mm),
                     "rot": _percentiles(rot_deg),
-                    "solves_per_s": X_te.shape[0] / dt,
+                    "solves_per_s": solves_per_s,
+                    "throughput_batch": cfg.throughput_batch,
                 }
             )
-            rows.append(
-                common.row(
-                    f"{first.name} refinement, {start_name} + {k} LM steps: position error, mean",
-                    "mm",
-                    None,
-                    float(np.mean(pos_mm)),
+            for metric, unit, value in (
+                ("position error, mean", "mm", float(np.mean(pos_mm))),
+                ("orientation error, mean", "deg", float(np.mean(rot_deg))),
+                (f"solves per second (batch {cfg.throughput_batch})", "1/s", solves_per_s),
+            ):
+                rows.append(
+                    common.row(
+                        f"{first.name} refinement, {start_name} + {k} LM steps: {metric}",
+                        unit,
+                        None,
+                        value,
+                    )
                 )
-            )
-            rows.append(
-                common.row(
-                    f"{first.name} refinement, {start_name} + {k} LM steps: solves per second",
-                    "1/s",
-                    None,
-                    X_te.shape[0] / dt,
-                )
-            )
     # The tail: share of test poses far above the median error (branch switches).
     pos0 = stats[0]["pos_all"]
     tail_share = float(np.mean(pos0 > 5 * np.median(pos0)))

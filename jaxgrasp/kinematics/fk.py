@@ -15,6 +15,10 @@ a GPU (measured on an H100, see README):
   and recomputes the whole chain once per output element: 16 times for a pose;
 * the IK loop (``ik.py``) consumes the scalars directly and keeps its state as scalars too.
 
+On CUDA (float32) the compute and the assembly run as one Pallas kernel instead
+(``pallas_gpu.py``): each pose is computed once and its row written contiguously; derivatives
+still come from the XLA path.
+
 The Jacobian is analytic (from the joint axes and origins gathered on the way), not autodiff of
 the pose: column i is sign_i * [z_i x (p_tcp - p_i); z_i] in the base frame, rows 0-2 linear
 [m/rad], rows 3-5 angular [rad/rad].
@@ -22,12 +26,14 @@ the pose: column i is sign_i * [z_i x (p_tcp - p_i); z_i] in the base frame, row
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from jaxgrasp.kinematics import pallas_gpu
 from jaxgrasp.kinematics.chain import DHChain, check_q
 
 Vec3 = tuple  # three scalars (or three arrays of the same shape after vmap)
@@ -138,13 +144,75 @@ def _flat(q: Array) -> tuple[Array, tuple[int, ...]]:
     return q.reshape((-1, q.shape[-1])), q.shape[:-1]
 
 
+def _pose_entries(chain, q) -> tuple:
+    """The 16 entries of T_base_tcp, row-major."""
+    rows = walk(chain, q).tcp.rows12()
+    zero, one = jnp.zeros_like(rows[0]), jnp.ones_like(rows[0])
+    return rows + (zero, zero, zero, one)
+
+
+def _xla_rows(entries_fn):
+    """(chain, q (B, n)) -> (B, m) by XLA: vmapped scalars, a barrier, then one stack."""
+
+    def rows(chain, qf):
+        values = jax.vmap(lambda q1: entries_fn(chain, q1))(qf)
+        # Materialise the scalars before the stack that interleaves them (module docstring).
+        return jnp.stack(jax.lax.optimization_barrier(values), axis=-1)
+
+    return rows
+
+
+def _rows_op(entries_fn, n_out: int):
+    """(chain, q (B, n)) -> (B, n_out) rows of ``entries_fn``: the single-pass Pallas kernel on
+    CUDA for float32, the XLA kernel elsewhere; differentiated (custom_jvp) and batched
+    (custom_vmap) through the XLA kernel's rules, so autodiff and vmap see one function."""
+    xla = _xla_rows(entries_fn)
+
+    def pallas(chain, qf):
+        return pallas_gpu.rows_call(chain, qf, entries_fn, n_out)
+
+    def dispatch(chain, qf):
+        if pallas_gpu.FORCE_INTERPRET and pallas_gpu.usable(qf, n_out):
+            return pallas_gpu.rows_call(chain, qf, entries_fn, n_out, interpret=True)
+        if not pallas_gpu.ENABLED or not pallas_gpu.usable(qf, n_out):
+            return xla(chain, qf)
+        return jax.lax.platform_dependent(chain, qf, cuda=pallas, default=xla)
+
+    @jax.custom_batching.custom_vmap
+    def batched(chain, qf):
+        return dispatch(chain, qf)
+
+    @batched.def_vmap
+    def _vmap_rule(axis_size, in_batched, chain, qf):
+        chain_batched, q_batched = in_batched
+        if any(jax.tree.leaves(chain_batched)) or not q_batched:
+            axes = (
+                jax.tree.map(lambda b: 0 if b else None, chain_batched),
+                0 if q_batched else None,
+            )
+            return jax.vmap(xla, in_axes=axes)(chain, qf), True
+        s, b, n = qf.shape
+        return batched(chain, qf.reshape(s * b, n)).reshape(s, b, n_out), True
+
+    @jax.custom_jvp
+    def op(chain, qf):
+        return batched(chain, qf)
+
+    @op.defjvp
+    def _jvp(primals, tangents):
+        _, dout = jax.jvp(xla, primals, tangents)
+        return op(*primals), dout
+
+    return op
+
+
+_pose_rows = _rows_op(_pose_entries, 16)
+
+
 @jax.jit
 def _fk_kernel(chain: DHChain, q):
     qf, batch = _flat(q)
-    rows = jax.vmap(lambda q1: walk(chain, q1).tcp.rows12())(qf)
-    # Materialise the 12 scalars before the (B, 4, 4) concatenate (module docstring).
-    rows = jax.lax.optimization_barrier(rows)
-    return _assemble_poses(rows).reshape(batch + (4, 4))
+    return _pose_rows(chain, qf).reshape(batch + (4, 4))
 
 
 @jax.jit
@@ -158,12 +226,16 @@ def _link_frames_kernel(chain: DHChain, q):
     return frames.reshape(batch + frames.shape[1:])
 
 
+@functools.cache
+def _jacobian_rows(n: int):
+    return _rows_op(_jacobian_entries, 6 * n)
+
+
 @jax.jit
 def _jacobian_kernel(chain: DHChain, q):
     qf, batch = _flat(q)
     n = chain.n_joints
-    entries = jax.lax.optimization_barrier(jax.vmap(lambda q1: _jacobian_entries(chain, q1))(qf))
-    return jnp.stack(entries, axis=-1).reshape(batch + (6, n))
+    return _jacobian_rows(n)(chain, qf).reshape(batch + (6, n))
 
 
 @jax.jit

@@ -48,6 +48,14 @@ class IKMLP(nn.Module):
       residual: add each hidden layer's input to its output (all but the first layer).
       activation: a key of ACTIVATIONS (paper: "sine").
       sine_omega: frequency of the sine activation, sin(omega x) (SIREN's omega_0).
+      hypotheses: number of joint vectors predicted per pose (1: the paper). With H > 1 the
+        network outputs H candidates, is trained winner-take-all (the loss of the best one,
+        relaxed by ``WTA_RELAX``), and ``predict_q`` returns the candidate whose FK is closest
+        to the target. Why: IK has several branches (elbow up / down, wrist flips); a single
+        continuous map must switch branch somewhere inside the workspace, and the poses near
+        that seam make the tail of the error distribution. H candidates can each keep one branch.
+
+    The output is (..., hypotheses * n_out), candidate-major.
     """
 
     n_out: int
@@ -56,6 +64,7 @@ class IKMLP(nn.Module):
     residual: bool = True
     activation: str = "sine"
     sine_omega: float = 1.0
+    hypotheses: int = 1
 
     @nn.compact
     def __call__(self, x: Float[Array, "... d"]) -> Float[Array, "... n_out"]:
@@ -63,6 +72,8 @@ class IKMLP(nn.Module):
             raise ValueError(
                 f"activation must be one of {list(ACTIVATIONS)}, got {self.activation!r}"
             )
+        if self.hypotheses < 1:
+            raise ValueError(f"hypotheses must be >= 1, got {self.hypotheses}")
         act = ACTIVATIONS[self.activation]
         if self.activation == "sine":
             omega = self.sine_omega
@@ -71,7 +82,12 @@ class IKMLP(nn.Module):
         for _ in range(self.depth - 1):
             out = act(nn.Dense(self.width)(h))
             h = h + out if self.residual else out
-        return nn.sigmoid(nn.Dense(self.n_out)(h))
+        return nn.sigmoid(nn.Dense(self.n_out * self.hypotheses)(h))
+
+
+# Share of the mean over candidates in the winner-take-all loss: keeps every candidate trained
+# (pure min leaves candidates that never win untouched).
+WTA_RELAX = 0.05
 
 
 @struct.dataclass
@@ -176,10 +192,28 @@ def denormalise_output(task: Task, y01: Float[Array, "... k"]) -> Float[Array, "
     return task.q_lo + y01 * (task.q_hi - task.q_lo)
 
 
-def predict_q(model: IKMLP, params, task: Task, X, o) -> Float[Array, "... n"]:
-    """Full joint vector (..., n) the MLP predicts for targets (X, o)."""
+def candidates_q(model: IKMLP, params, task: Task, X, o) -> Float[Array, "... h n"]:
+    """All H candidate joint vectors (..., H, n) the MLP predicts for targets (X, o)."""
     y = model.apply(params, normalise_input(task, X, o))
+    y = y.reshape(y.shape[:-1] + (model.hypotheses, len(task.predicted)))
     return full_q(task, denormalise_output(task, y))
+
+
+def _terms_at(task: Task, q, X, o):
+    """(position error [m], sum over axes of 1 - <o, o_hat>) at joints q (..., n)."""
+    X_hat, o_hat = pose_features(task, jg.fk(task.chain, q))
+    return jg.se3.safe_norm(X - X_hat), len(task.axes) - jnp.sum(o * o_hat, axis=-1)
+
+
+def predict_q(model: IKMLP, params, task: Task, X, o) -> Float[Array, "... n"]:
+    """Full joint vector (..., n) the MLP predicts for targets (X, o): with several hypotheses,
+    the candidate whose FK is closest to the target (eq. 5's per-pose loss)."""
+    q = candidates_q(model, params, task, X, o)
+    if model.hypotheses == 1:
+        return q[..., 0, :]
+    pos, ori = _terms_at(task, q, X[..., None, :], o[..., None, :])
+    best = jnp.argmin(pos + ori, axis=-1)
+    return jnp.take_along_axis(q, best[..., None, None], axis=-2)[..., 0, :]
 
 
 def sample_poses(task: Task, key, n_candidates: int):
@@ -214,17 +248,21 @@ def dataset(task: Task, key, n_samples: int):
 
 
 def loss_terms(model: IKMLP, params, task: Task, X, o):
-    """Per-sample (position error [m], 1 - <o, o_hat>) of eq. 5."""
-    T_hat = jg.fk(task.chain, predict_q(model, params, task, X, o))
-    X_hat, o_hat = pose_features(task, T_hat)
-    # one (1 - <o, o_hat>) term per orientation axis (paper D: one)
-    return jg.se3.safe_norm(X - X_hat), len(task.axes) - jnp.sum(o * o_hat, axis=-1)
+    """Per-sample and per-candidate (position error [m], 1 - <o, o_hat>) of eq. 5: two arrays
+    (..., H) (one term per orientation axis, summed; paper D: one axis, H = 1)."""
+    q = candidates_q(model, params, task, X, o)
+    return _terms_at(task, q, X[..., None, :], o[..., None, :])
 
 
 def loss(model: IKMLP, params, task: Task, X, o, weights=None) -> Array:
-    """Paper D's eq. 5: mean of ||X - X_hat||_2 + (1 - <o, o_hat>) (weights: optional mask)."""
+    """Paper D's eq. 5: mean of ||X - X_hat||_2 + (1 - <o, o_hat>) (weights: optional mask).
+    With H > 1 candidates, each pose counts its best candidate (winner-take-all, relaxed by
+    ``WTA_RELAX`` times the mean over candidates); for H = 1 this is eq. 5 exactly."""
     pos, ori = loss_terms(model, params, task, X, o)
-    per = pos + ori
+    per_candidate = pos + ori
+    per = (1.0 - WTA_RELAX) * jnp.min(per_candidate, axis=-1) + WTA_RELAX * jnp.mean(
+        per_candidate, axis=-1
+    )
     if weights is None:
         return jnp.mean(per)
     return jnp.sum(per * weights) / jnp.maximum(jnp.sum(weights), 1.0)
