@@ -183,11 +183,41 @@ def test_disparity_of_a_known_shift(wls):
         inner = disp[20:-20, 80:-20]
         assert np.mean(np.isnan(inner)) < 0.01
         assert abs(float(np.nanmedian(inner)) - shift) < 0.01
-    # fractional shifts: SGBM's sub-pixel estimate is pixel-locked (about 0.3 px here); the
-    # issue's 0.25 px bar needs a sub-pixel refinement that is not written yet
-    disp = P.stereo_disparity(*_textured_pair(20.5), num_disparities=64, wls=wls)
-    assert float(np.nanmean(np.abs(disp[20:-20, 80:-20] - 20.5))) < 0.35
-    assert np.all(np.isnan(disp[:, :64]))  # no full search range there
+    # fractional shifts: within the 0.25 px bar thanks to the Lucas-Kanade refinement
+    # (SGBM alone is pixel-locked: about 0.3 px mean error)
+    for shift in (20.25, 20.5, 33.7):
+        disp = P.stereo_disparity(*_textured_pair(shift), num_disparities=64, wls=wls)
+        inner = disp[20:-20, 80:-20]
+        assert np.mean(np.isnan(inner)) < 0.01
+        assert float(np.nanmean(np.abs(inner - shift))) < 0.15
+        assert np.all(np.isnan(disp[:, :64]))  # no full search range there
+    raw = P.stereo_disparity(*_textured_pair(20.25), num_disparities=64, wls=wls, subpixel=False)
+    assert float(np.nanmean(np.abs(raw[20:-20, 80:-20] - 20.25))) > 0.15  # the refinement matters
+
+
+def test_block_matching_paper_a():
+    left, right = _textured_pair(20.25, seed=3)
+    disp, mme = P.block_matching_disparity(left, right, max_disparity=48, block_size=9)
+    inner = disp[20:-20, 60:-20]
+    assert np.mean(np.isnan(inner)) < 0.01
+    assert float(np.nanmean(np.abs(inner - 20.25))) < 0.15
+    assert float(np.median(mme[20:-20, 60:-20])) < 0.05
+    # a patch seen only in the left image: no consistent match, high MME -> NaN there
+    rng = np.random.default_rng(9)
+    right2 = right.copy()
+    right2[200:280, 300:380] = cv2.GaussianBlur(
+        (rng.random((80, 80)) * 255).astype(np.uint8), (0, 0), 1.2
+    )
+    disp2, mme2 = P.block_matching_disparity(left, right2, max_disparity=48, max_mme=0.08)
+    patch = disp2[215:265, 335:390]
+    assert np.mean(np.isnan(patch)) > 0.6  # vs < 1% NaN where the views agree
+    assert float(np.median(mme2[215:265, 335:390])) > float(np.median(mme[20:-20, 60:-20]))
+    with pytest.raises(ValueError, match="max_disparity"):
+        P.block_matching_disparity(left, right, max_disparity=0)
+    with pytest.raises(ValueError, match="same size"):
+        P.block_matching_disparity(left, right[:-1])
+    with pytest.raises(ValueError, match="disparity_px"):
+        P.refine_subpixel(left, right, np.zeros((3, 3)))
 
 
 def test_depth_round_trip_and_baseline_rule():

@@ -8,13 +8,17 @@ from jaxgrasp.perception.enhance import clahe
 from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
 from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
 from jaxgrasp.perception.stereo import (
+    block_matching_disparity,
     depth_from_disparity,
     num_disparities_for_baseline,
+    refine_subpixel,
     stereo_disparity,
 )
 
 __all__ = [
     "PinholeCamera",
+    "block_matching_disparity",
+    "refine_subpixel",
     "ShapeMoments",
     "clahe",
     "clean_mask",

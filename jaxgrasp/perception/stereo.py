@@ -36,6 +36,7 @@ def stereo_disparity(
     wls_lambda: float = 8000.0,
     wls_sigma: float = 1.5,
     uniqueness_ratio: int = 10,
+    subpixel: bool = True,
 ) -> np.ndarray:
     """Disparity of the left image [px], float32 (H, W), NaN where there is no valid match.
 
@@ -44,6 +45,9 @@ def stereo_disparity(
       num_disparities: search range [px], a positive multiple of 16.
       block_size: odd matching window size [px], 3..11.
       wls: refine with the left-right WLS filter (paper C) instead of the raw SGBM result.
+      subpixel: refine every valid disparity by ``refine_subpixel`` (SGBM's own sub-pixel step is
+        pixel-locked: about 0.3 px mean error on fractional shifts; after refinement < 0.05 px
+        on textured surfaces).
     """
     L, R = _grey(left, "left"), _grey(right, "right")
     if L.shape != R.shape:
@@ -84,7 +88,154 @@ def stereo_disparity(
         out = disp_left.astype(np.float32) / 16.0
         out[out <= 0] = np.nan
     out[:, :num_disparities] = np.nan  # no full search range at the left border
+    if subpixel:
+        out = refine_subpixel(L, R, out, window=max(block_size, 7))
     return out
+
+
+def refine_subpixel(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparity_px: np.ndarray,
+    *,
+    window: int = 7,
+    iterations: int = 3,
+    max_step_px: float = 1.0,
+) -> np.ndarray:
+    """Sub-pixel refinement of a disparity map by 1-D Lucas-Kanade on the intensities.
+
+    For each valid pixel, d is moved by delta = -sum(g r) / sum(g^2) over a ``window`` x
+    ``window`` neighbourhood, where r = L(x) - R(x - d) and g is the horizontal gradient of R at
+    x - d (both sampled bilinearly); repeated ``iterations`` times. A step larger than
+    ``max_step_px`` (a bad integer match) or a window without texture leaves the pixel NaN.
+
+    Args:
+      left, right: uint8 grey images (H, W) of a rectified pair (right(x - d) = left(x)).
+      disparity_px: (H, W) float disparity [px], NaN where invalid.
+
+    Returns:
+      (H, W) float32 refined disparity [px], NaN where invalid.
+    """
+    L = _grey(left, "left").astype(np.float32)
+    R = _grey(right, "right").astype(np.float32)
+    d0 = np.asarray(disparity_px, np.float32)
+    if d0.shape != L.shape or R.shape != L.shape:
+        raise ValueError(
+            f"left, right and disparity_px must have the same size, got {L.shape}, {R.shape}, "
+            f"{d0.shape}"
+        )
+    if window % 2 == 0 or window < 3:
+        raise ValueError(f"window must be odd and >= 3, got {window}")
+    h, w = L.shape
+    valid = np.isfinite(d0)
+    d = np.where(valid, d0, 0.0).astype(np.float32)
+    gx = cv2.Sobel(R, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    box = lambda a: cv2.boxFilter(a, -1, (window, window), normalize=False)  # noqa: E731
+    for _ in range(iterations):
+        map_x = xs - d
+        Rw = cv2.remap(R, map_x, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        g = cv2.remap(gx, map_x, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        r = L - Rw
+        # windows that straddle invalid pixels use their (zeroed) values too: mask them out
+        gv, rv = g * valid, r * valid
+        num, den = box(gv * rv), box(gv * gv)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(den > 1e-3 * window * window, -num / den, np.nan)
+        d = d + np.nan_to_num(step, nan=0.0)
+        valid &= np.isfinite(step)
+    out = np.where(valid & (np.abs(d - np.where(np.isfinite(d0), d0, 0)) <= max_step_px), d, np.nan)
+    return out.astype(np.float32)
+
+
+def block_matching_disparity(
+    left: np.ndarray,
+    right: np.ndarray,
+    *,
+    max_disparity: int = 64,
+    block_size: int = 9,
+    max_lr_diff: float = 1.0,
+    max_mme: float = 0.1,
+    subpixel: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Paper A's disparity map (eqs. 9-12): block matching with the normalised SAD error
+
+        eps^d(x, y) = sum_W |L(x, y) - R(x - d, y)| / sum_W (L(x, y) + R(x - d, y)),
+
+    the disparity D_LR = argmin over d in [0, max_disparity] (eq. 9), the same search from the
+    right image (eq. 11) for a left-right consistency check, and the minimum matching error
+    MME = eps at the chosen d (eq. 12) as the confidence. Pixels failing the check
+    (|D_LR(x) - D_RL(x - D_LR)| > ``max_lr_diff``) or with MME > ``max_mme`` are NaN.
+    The integer minimum gets a parabola fit over its neighbours and (``subpixel``) the
+    Lucas-Kanade refinement of ``refine_subpixel``.
+
+    The cost volume is built one disparity at a time (a loop over the search range, each step a
+    whole-image box filter), so memory stays (H, W) per step.
+
+    Args:
+      left, right: uint8 grey or BGR images of the same size (a rectified pair).
+      max_disparity: Dmax [px], >= 1.
+      block_size: odd window W [px].
+
+    Returns:
+      (disparity [px] float32 (H, W) with NaN where invalid, MME float32 (H, W)).
+    """
+    L8, R8 = _grey(left, "left"), _grey(right, "right")
+    if L8.shape != R8.shape:
+        raise ValueError(f"left and right must have the same size, got {L8.shape} and {R8.shape}")
+    if not 1 <= int(max_disparity) < L8.shape[1]:
+        raise ValueError(
+            f"max_disparity must be in [1, image width), got {max_disparity} for {L8.shape}"
+        )
+    if block_size % 2 == 0 or block_size < 3:
+        raise ValueError(f"block_size must be odd and >= 3, got {block_size}")
+    L, R = L8.astype(np.float32), R8.astype(np.float32)
+    h, w = L.shape
+    k = (block_size, block_size)
+    box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_REPLICATE)  # noqa: E731
+    D = int(max_disparity)
+
+    def cost_volume(a, b, sign):
+        # eps^d at each pixel of a, matched against b shifted by sign * d (inf where out of view)
+        vol = np.full((D + 1, h, w), np.inf, np.float32)
+        for d in range(D + 1):
+            bs = np.full_like(b, np.nan)
+            if sign < 0:  # b(x - d)
+                bs[:, d:] = b[:, : w - d]
+            else:  # b(x + d)
+                bs[:, : w - d] = b[:, d:]
+            ok = np.isfinite(bs)
+            bs0 = np.where(ok, bs, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                e = box(np.abs(a - bs0) * ok) / np.maximum(box((a + bs0) * ok), 1e-6)
+            e[box(ok.astype(np.float32)) < block_size * block_size] = np.inf
+            vol[d] = e
+        return vol
+
+    vol_l = cost_volume(L, R, -1)  # left pixel x matches right x - d
+    vol_r = cost_volume(R, L, +1)  # right pixel x matches left x + d (eq. 11, d in [-Dmax, 0])
+    d_lr = np.argmin(vol_l, axis=0)
+    d_rl = np.argmin(vol_r, axis=0)
+    rows = np.arange(h)[:, None]
+    cols = np.arange(w)[None, :]
+    mme = np.take_along_axis(vol_l, d_lr[None], axis=0)[0]
+    back = d_rl[rows, np.clip(cols - d_lr, 0, w - 1)]
+    valid = np.isfinite(mme) & (np.abs(d_lr - back) <= max_lr_diff) & (mme <= max_mme)
+    # parabola through the costs at d - 1, d, d + 1
+    dm = np.clip(d_lr - 1, 0, D)
+    dp = np.clip(d_lr + 1, 0, D)
+    c0 = mme
+    cm = np.take_along_axis(vol_l, dm[None], axis=0)[0]
+    cp = np.take_along_axis(vol_l, dp[None], axis=0)[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = cm - 2 * c0 + cp
+        offset = np.where(
+            (d_lr > 0) & (d_lr < D) & np.isfinite(denom) & (denom > 0), 0.5 * (cm - cp) / denom, 0.0
+        )
+    disp = np.where(valid, d_lr + np.clip(offset, -0.5, 0.5), np.nan).astype(np.float32)
+    if subpixel:
+        disp = refine_subpixel(L8, R8, disp, window=block_size)
+    return disp, mme.astype(np.float32)
 
 
 def depth_from_disparity(
