@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+import jaxgrasp as jg
 from jaxgrasp import perception as P
 
 
@@ -243,3 +244,78 @@ def test_stereo_bad_input():
         P.stereo_disparity(left, right.astype(np.float32))
     with pytest.raises(ValueError, match="baseline_m"):
         P.num_disparities_for_baseline(0)
+
+
+def test_depth_calibration_fit_save_load(tmp_path):
+    cam = P.PinholeCamera.from_dfov(640, 480, 55.0)
+    z = np.linspace(0.3, 0.7, 9)
+    # captures with a disparity offset of 0.4 px (e.g. a principal-point shift) and noise
+    d = cam.fx * 0.03 / z + 0.4 + np.random.default_rng(0).normal(0, 0.02, z.size)
+    cal = P.DepthCalibration.fit(d, z, num_disparities=96, baseline_m=0.03)
+    assert cal.rms_m < 1e-3
+    z_test = np.array([0.33, 0.5, 0.68])
+    np.testing.assert_allclose(cal.depth(cam.fx * 0.03 / z_test + 0.4), z_test, atol=1e-3)
+    # the uncorrected pinhole law is off by centimetres at 0.7 m here
+    assert abs(cam.fx * 0.03 / (cam.fx * 0.03 / 0.7 + 0.4) - 0.7) > 0.005
+    cal.save(tmp_path / "cal" / "depth.json")
+    again = P.DepthCalibration.load(tmp_path / "cal" / "depth.json")
+    assert again == cal
+    assert np.isnan(cal.depth(np.array([np.nan, -1.0]))).all()
+    with pytest.raises(ValueError, match="at least 4"):
+        P.DepthCalibration.fit([10, 20], [0.5, 0.3], num_disparities=64, baseline_m=0.03)
+    (tmp_path / "bad.json").write_text('{"x": 1}')
+    with pytest.raises(ValueError, match="not a DepthCalibration"):
+        P.DepthCalibration.load(tmp_path / "bad.json")
+
+
+def _hand_eye_captures(X, noise_px, n_poses=20, seed=1):
+    """Simulated calibration captures: random flange poses from jg.fk around a pose above the
+    target, a 9 x 7 grid (4 cm) seen through the mount X, pixels with noise, solvePnP."""
+    chain = jg.robots.load("melfa_rv3sd")
+    cam = P.PinholeCamera.from_dfov(640, 480, 78.0)
+    grid = np.stack(np.meshgrid(np.arange(9), np.arange(7)), -1).reshape(-1, 2) * 0.04
+    obj = np.c_[grid - grid.mean(0), np.zeros(len(grid))]
+    T_base_target = np.eye(4)
+    T_base_target[:3, 3] = [0.45, -0.05, 0.0]
+    rng = np.random.default_rng(seed)
+    A, B = [], []
+    q0 = np.array([0.0, 0.3, 1.4, 0.0, 1.2, 0.0])  # flange roughly above the target
+    while len(A) < n_poses:
+        q = q0 + rng.normal(0, 0.3, 6)
+        T_bf = np.asarray(jg.fk(chain.flange(), q), np.float64)
+        T_ct = np.linalg.inv(T_bf @ X) @ T_base_target
+        p_cam = obj @ T_ct[:3, :3].T + T_ct[:3, 3]
+        if np.any(p_cam[:, 2] < 0.1):
+            continue
+        uv = cam.project(p_cam) + rng.normal(0, noise_px, (len(obj), 2))
+        if np.any(uv < 0) or np.any(uv > [639, 479]):
+            continue
+        A.append(T_bf)
+        B.append(P.target_pose_pnp(obj, uv, cam.K))
+    return np.array(A), np.array(B)
+
+
+def test_hand_eye_recovers_the_camera_mount():
+    from scipy.spatial.transform import Rotation
+
+    X = np.eye(4)
+    X[:3, :3] = Rotation.from_euler("xyz", [2.0, -3.0, 91.0], degrees=True).as_matrix()
+    X[:3, 3] = [0.03, -0.01, 0.06]
+
+    def errors(X_est):
+        cos = np.clip((np.trace(X_est[:3, :3].T @ X[:3, :3]) - 1) / 2, -1, 1)
+        return np.linalg.norm(X_est[:3, 3] - X[:3, 3]), np.rad2deg(np.arccos(cos))
+
+    A, B = _hand_eye_captures(X, 0.0)
+    for method in P.calibration.HAND_EYE_METHODS:
+        t_err, r_err = errors(P.hand_eye(A, B, method=method))
+        assert t_err < 1e-5 and r_err < 1e-3, method
+    A, B = _hand_eye_captures(X, 0.2)  # 0.2 px corner noise
+    t_err, r_err = errors(P.hand_eye(A, B))
+    assert t_err < 3e-3 and r_err < 0.2
+    with pytest.raises(ValueError, match="N >= 3"):
+        P.hand_eye(A[:2], B[:2])
+    with pytest.raises(ValueError, match="method"):
+        P.hand_eye(A, B, method="magic")
+    with pytest.raises(ValueError, match="T_cam_target"):
+        P.hand_eye(A, B[:, :3])

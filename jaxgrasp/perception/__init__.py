@@ -3,6 +3,11 @@ camera models. This is the only package that imports cv2; outputs are NumPy arra
 into JAX arrays with jnp.asarray where the math continues). Nothing here runs on the GPU machine
 (the OpenCV wheels are too large to travel)."""
 
+from jaxgrasp.perception.calibration import (
+    DepthCalibration,
+    hand_eye,
+    target_pose_pnp,
+)
 from jaxgrasp.perception.camera import PinholeCamera, fov_from_dfov, homography
 from jaxgrasp.perception.enhance import clahe
 from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
@@ -16,6 +21,9 @@ from jaxgrasp.perception.stereo import (
 )
 
 __all__ = [
+    "DepthCalibration",
+    "hand_eye",
+    "target_pose_pnp",
     "PinholeCamera",
     "block_matching_disparity",
     "refine_subpixel",

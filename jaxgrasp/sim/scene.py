@@ -100,7 +100,9 @@ def _prism_mesh(obj: SceneObject) -> str:
     r, hh = obj.size
     ang = 2 * np.pi * np.arange(obj.sides) / obj.sides
     ring = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
-    verts = np.concatenate([np.c_[ring, -hh * np.ones(obj.sides)], np.c_[ring, hh * np.ones(obj.sides)]])
+    verts = np.concatenate(
+        [np.c_[ring, -hh * np.ones(obj.sides)], np.c_[ring, hh * np.ones(obj.sides)]]
+    )
     return f'<mesh name="{obj.name}_mesh" vertex="{_fmt(verts.ravel())}"/>'
 
 
@@ -177,8 +179,10 @@ def build_scene(
         '<material name="floor_mat" texture="grid" texrepeat="8 8"/>',
     ]
     bodies += [
-        '<light name="key" pos="0.4 -0.6 2.0" dir="0 0.3 -1" castshadow="true" diffuse=".8 .8 .8"/>',
-        '<light name="fill" pos="0.4 0.8 1.5" dir="0 -0.4 -1" castshadow="false" diffuse=".3 .3 .3"/>',
+        '<light name="key" pos="0.4 -0.6 2.0" dir="0 0.3 -1" castshadow="true" '
+        'diffuse=".8 .8 .8"/>',
+        '<light name="fill" pos="0.4 0.8 1.5" dir="0 -0.4 -1" castshadow="false" '
+        'diffuse=".3 .3 .3"/>',
         '<geom name="floor" type="plane" size="3 3 0.1" material="floor_mat" pos="0 0 -0.001"/>',
     ]
     if table is not None:
@@ -232,9 +236,7 @@ def build_scene(
         "  <asset>\n    " + "\n    ".join(assets) + "\n  </asset>\n"
     )
     xml = robot.replace("  <worldbody>\n", head + "  <worldbody>\n", 1)
-    return xml.replace(
-        "  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1
-    )
+    return xml.replace("  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1)
 
 
 def _default_camera() -> jg.perception.PinholeCamera:
@@ -344,9 +346,7 @@ def baseline_move(
     import jax
 
     T_c2 = camera_pose(chain, q1, T_flange_cam)
-    T_c2 = T_c2 @ np.array(
-        [[1, 0, 0, baseline_m], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]
-    )
+    T_c2 = T_c2 @ np.array([[1, 0, 0, baseline_m], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
     T_f2 = T_c2 @ np.linalg.inv(np.asarray(T_flange_cam, np.float64))
     flange = chain.flange()
     r = jg.ik(
