@@ -15,4 +15,9 @@ REPRODUCTIONS = {
         "ik_mlp_paper.yaml",
         "paper D, Table 3 + Fig. 10: self-supervised IK MLP (residual vs plain)",
     ),
+    "margot-depth": (
+        "jaxgrasp.experiments.margot_depth",
+        "margot_depth.yaml",
+        "paper C, Sec. 3.4 + Fig. 18 + Table 6: monocular depth from a moved eye-in-hand camera",
+    ),
 }

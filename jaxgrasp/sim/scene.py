@@ -80,7 +80,8 @@ class SceneObject:
 
 @dataclasses.dataclass(frozen=True)
 class Table:
-    """A table top: centre (x, y) [m], half extents (x, y) [m], top height [m]."""
+    """A table top: centre (x, y) [m], half extents (x, y) [m], top height [m] in the robot's
+    base frame (negative: below the base; the robot then stands on a pedestal)."""
 
     center: tuple = (0.45, 0.0)
     half_extents: tuple = (0.35, 0.45)
@@ -178,13 +179,21 @@ def build_scene(
         'width="512" height="512" mark="random" random="0.2" markrgb=".2 .2 .2"/>',
         '<material name="floor_mat" texture="grid" texrepeat="8 8"/>',
     ]
+    top = 0.0 if table is None else float(table.height)
+    floor_z = min(0.0, top) - 0.001
     bodies += [
         '<light name="key" pos="0.4 -0.6 2.0" dir="0 0.3 -1" castshadow="true" '
         'diffuse=".8 .8 .8"/>',
         '<light name="fill" pos="0.4 0.8 1.5" dir="0 -0.4 -1" castshadow="false" '
         'diffuse=".3 .3 .3"/>',
-        '<geom name="floor" type="plane" size="3 3 0.1" material="floor_mat" pos="0 0 -0.001"/>',
+        f'<geom name="floor" type="plane" size="3 3 0.1" material="floor_mat" '
+        f'pos="0 0 {floor_z!r}"/>',
     ]
+    if top < 0:  # table below the robot's base: the robot stands on a pedestal
+        bodies.append(
+            f'<geom name="pedestal" type="cylinder" size="{_fmt([0.08, -top / 2])}" '
+            f'pos="{_fmt([0.0, 0.0, top / 2])}" rgba=".3 .3 .3 1"/>'
+        )
     if table is not None:
         cx, cy = table.center
         hx, hy = table.half_extents
@@ -194,7 +203,6 @@ def build_scene(
             'rgb1=".62 .52 .38" rgb2=".2 .16 .1" width="1024" height="1024"/>',
             '<material name="table_mat" texture="table_tex" texrepeat="2 2" specular="0.1"/>',
         ]
-        top = float(table.height)
         bodies.append(
             f'<geom name="table" type="plane" size="{_fmt([hx, hy, 0.01])}" '
             f'pos="{_fmt([cx, cy, top])}" material="table_mat"/>'
@@ -394,3 +402,21 @@ def q_for_camera_pose(
             f"{float(r.pos_err) * 1e3:.1f} mm)"
         )
     return np.asarray(r.q, np.float64)
+
+
+def stereo_pair_q(
+    chain: DHChain,
+    T_flange_cam: np.ndarray,
+    T_base_center: np.ndarray,
+    baseline_m: float,
+    *,
+    key_seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q_left, q_right) of a stereo-like pair centred on the camera pose T_base_center: the
+    left view b/2 to the camera's left, the right view reached from it by moving the camera
+    ``baseline_m`` along its x axis (``baseline_move``), so an object under the centre appears
+    at +d/2 and -d/2 of the image centre."""
+    shift = np.eye(4)
+    shift[0, 3] = -0.5 * baseline_m
+    q_left = q_for_camera_pose(chain, T_base_center @ shift, T_flange_cam, key_seed=key_seed)
+    return q_left, baseline_move(chain, q_left, T_flange_cam, baseline_m, key_seed=key_seed)
