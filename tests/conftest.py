@@ -1,3 +1,9 @@
+import os
+
+# offscreen rendering without a display (must be set before MuJoCo is imported)
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
 import jax
 import numpy as np
 import pytest

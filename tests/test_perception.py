@@ -268,31 +268,20 @@ def test_depth_calibration_fit_save_load(tmp_path):
         P.DepthCalibration.load(tmp_path / "bad.json")
 
 
-def _hand_eye_captures(X, noise_px, n_poses=20, seed=1):
-    """Simulated calibration captures: random flange poses from jg.fk around a pose above the
-    target, a 9 x 7 grid (4 cm) seen through the mount X, pixels with noise, solvePnP."""
-    chain = jg.robots.load("melfa_rv3sd")
-    cam = P.PinholeCamera.from_dfov(640, 480, 78.0)
-    grid = np.stack(np.meshgrid(np.arange(9), np.arange(7)), -1).reshape(-1, 2) * 0.04
-    obj = np.c_[grid - grid.mean(0), np.zeros(len(grid))]
+def _hand_eye_captures(X, noise_px):
+    from jaxgrasp.sim import hand_eye
+
     T_base_target = np.eye(4)
     T_base_target[:3, 3] = [0.45, -0.05, 0.0]
-    rng = np.random.default_rng(seed)
-    A, B = [], []
-    q0 = np.array([0.0, 0.3, 1.4, 0.0, 1.2, 0.0])  # flange roughly above the target
-    while len(A) < n_poses:
-        q = q0 + rng.normal(0, 0.3, 6)
-        T_bf = np.asarray(jg.fk(chain.flange(), q), np.float64)
-        T_ct = np.linalg.inv(T_bf @ X) @ T_base_target
-        p_cam = obj @ T_ct[:3, :3].T + T_ct[:3, 3]
-        if np.any(p_cam[:, 2] < 0.1):
-            continue
-        uv = cam.project(p_cam) + rng.normal(0, noise_px, (len(obj), 2))
-        if np.any(uv < 0) or np.any(uv > [639, 479]):
-            continue
-        A.append(T_bf)
-        B.append(P.target_pose_pnp(obj, uv, cam.K))
-    return np.array(A), np.array(B)
+    return hand_eye.captures(
+        jg.robots.load("melfa_rv3sd"),
+        X,
+        P.PinholeCamera.from_dfov(640, 480, 78.0),
+        np.array([0.0, 0.3, 1.4, 0.0, 1.2, 0.0]),  # flange roughly above the target
+        T_base_target,
+        noise_px=noise_px,
+        seed=1,
+    )
 
 
 def test_hand_eye_recovers_the_camera_mount():

@@ -20,4 +20,9 @@ REPRODUCTIONS = {
         "margot_depth.yaml",
         "paper C, Sec. 3.4 + Fig. 18 + Table 6: monocular depth from a moved eye-in-hand camera",
     ),
+    "eye-in-hand-localization": (
+        "jaxgrasp.experiments.eye_in_hand_localization",
+        "eye_in_hand_localization.yaml",
+        "paper A, Table 5: target localisation with the stereo-like eye-in-hand camera",
+    ),
 }

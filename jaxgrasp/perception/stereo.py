@@ -153,6 +153,7 @@ def block_matching_disparity(
     right: np.ndarray,
     *,
     max_disparity: int = 64,
+    min_disparity: int = 0,
     block_size: int = 9,
     max_lr_diff: float = 1.0,
     max_mme: float = 0.1,
@@ -162,7 +163,8 @@ def block_matching_disparity(
 
         eps^d(x, y) = sum_W |L(x, y) - R(x - d, y)| / sum_W (L(x, y) + R(x - d, y)),
 
-    the disparity D_LR = argmin over d in [0, max_disparity] (eq. 9), the same search from the
+    the disparity D_LR = argmin over d in [min_disparity, max_disparity] (eq. 9; the paper
+    searches from 0, a known depth range narrows it), the same search from the
     right image (eq. 11) for a left-right consistency check, and the minimum matching error
     MME = eps at the chosen d (eq. 12) as the confidence. Pixels failing the check
     (|D_LR(x) - D_RL(x - D_LR)| > ``max_lr_diff``) or with MME > ``max_mme`` are NaN.
@@ -175,6 +177,7 @@ def block_matching_disparity(
     Args:
       left, right: uint8 grey or BGR images of the same size (a rectified pair).
       max_disparity: Dmax [px], >= 1.
+      min_disparity: the smallest disparity searched [px], 0 <= min_disparity < max_disparity.
       block_size: odd window W [px].
 
     Returns:
@@ -187,18 +190,23 @@ def block_matching_disparity(
         raise ValueError(
             f"max_disparity must be in [1, image width), got {max_disparity} for {L8.shape}"
         )
+    if not 0 <= int(min_disparity) < int(max_disparity):
+        raise ValueError(
+            f"min_disparity must be in [0, max_disparity), got {min_disparity} for {max_disparity}"
+        )
     if block_size % 2 == 0 or block_size < 3:
         raise ValueError(f"block_size must be odd and >= 3, got {block_size}")
     L, R = L8.astype(np.float32), R8.astype(np.float32)
     h, w = L.shape
     k = (block_size, block_size)
     box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_REPLICATE)  # noqa: E731
-    D = int(max_disparity)
+    D, D0 = int(max_disparity), int(min_disparity)
 
     def cost_volume(a, b, sign):
-        # eps^d at each pixel of a, matched against b shifted by sign * d (inf where out of view)
-        vol = np.full((D + 1, h, w), np.inf, np.float32)
-        for d in range(D + 1):
+        # eps^d at each pixel of a, matched against b shifted by sign * d (inf where out of view);
+        # slice k holds d = D0 + k
+        vol = np.full((D - D0 + 1, h, w), np.inf, np.float32)
+        for d in range(D0, D + 1):
             bs = np.full_like(b, np.nan)
             if sign < 0:  # b(x - d)
                 bs[:, d:] = b[:, : w - d]
@@ -209,28 +217,30 @@ def block_matching_disparity(
             with np.errstate(divide="ignore", invalid="ignore"):
                 e = box(np.abs(a - bs0) * ok) / np.maximum(box((a + bs0) * ok), 1e-6)
             e[box(ok.astype(np.float32)) < block_size * block_size] = np.inf
-            vol[d] = e
+            vol[d - D0] = e
         return vol
 
     vol_l = cost_volume(L, R, -1)  # left pixel x matches right x - d
     vol_r = cost_volume(R, L, +1)  # right pixel x matches left x + d (eq. 11, d in [-Dmax, 0])
-    d_lr = np.argmin(vol_l, axis=0)
-    d_rl = np.argmin(vol_r, axis=0)
+    k_lr = np.argmin(vol_l, axis=0)  # slice index; the disparity is D0 + k
+    d_lr = D0 + k_lr
+    d_rl = D0 + np.argmin(vol_r, axis=0)
     rows = np.arange(h)[:, None]
     cols = np.arange(w)[None, :]
-    mme = np.take_along_axis(vol_l, d_lr[None], axis=0)[0]
+    mme = np.take_along_axis(vol_l, k_lr[None], axis=0)[0]
     back = d_rl[rows, np.clip(cols - d_lr, 0, w - 1)]
     valid = np.isfinite(mme) & (np.abs(d_lr - back) <= max_lr_diff) & (mme <= max_mme)
     # parabola through the costs at d - 1, d, d + 1
-    dm = np.clip(d_lr - 1, 0, D)
-    dp = np.clip(d_lr + 1, 0, D)
+    K = D - D0
+    dm = np.clip(k_lr - 1, 0, K)
+    dp = np.clip(k_lr + 1, 0, K)
     c0 = mme
     cm = np.take_along_axis(vol_l, dm[None], axis=0)[0]
     cp = np.take_along_axis(vol_l, dp[None], axis=0)[0]
     with np.errstate(divide="ignore", invalid="ignore"):
         denom = cm - 2 * c0 + cp
         offset = np.where(
-            (d_lr > 0) & (d_lr < D) & np.isfinite(denom) & (denom > 0), 0.5 * (cm - cp) / denom, 0.0
+            (k_lr > 0) & (k_lr < K) & np.isfinite(denom) & (denom > 0), 0.5 * (cm - cp) / denom, 0.0
         )
     disp = np.where(valid, d_lr + np.clip(offset, -0.5, 0.5), np.nan).astype(np.float32)
     if subpixel:

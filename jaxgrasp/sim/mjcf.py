@@ -125,20 +125,24 @@ def to_mjcf(
 
     add(0, f'<mujoco model="{model_name}">')
     add(1, '<compiler angle="radian" autolimits="true"/>')
-    add(1, '<default><geom rgba="0.85 0.5 0.1 1" density="1000"/></default>')
+    # a class for the robot's geoms only: scene geoms keep MuJoCo's defaults (a geom rgba other
+    # than the default would override the colour of any material given to them)
+    add(1, '<default><default class="robot"><geom rgba="0.85 0.5 0.1 1" density="1000"/></default>')
+    add(1, "</default>")
     add(1, "<worldbody>")
     if floor:
         add(2, '<light pos="0 0 3" dir="0 0 -1" directional="true"/>')
         add(2, '<geom name="floor" type="plane" size="3 3 0.1" rgba="0.8 0.8 0.8 1"/>')
     add(
         2,
-        f'<geom name="{prefix}base" type="cylinder" size="{_fmt([2 * r, r])}" pos="0 0 {_fmt(r)}"'
-        ' rgba="0.3 0.3 0.3 1"/>',
+        f'<geom name="{prefix}base" class="robot" type="cylinder" size="{_fmt([2 * r, r])}" '
+        f'pos="0 0 {_fmt(r)}" rgba="0.3 0.3 0.3 1"/>',
     )
     depth = 2
     T_parent_body = pre[0]
     for i in range(n):
-        add(depth, f'<body name="{prefix}link{i + 1}" {_pose_attrs(T_parent_body)}>')
+        cls = ' childclass="robot"' if i == 0 else ""
+        add(depth, f'<body name="{prefix}link{i + 1}"{cls} {_pose_attrs(T_parent_body)}>')
         depth += 1
         add(
             depth,

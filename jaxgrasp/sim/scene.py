@@ -182,7 +182,8 @@ def build_scene(
     top = 0.0 if table is None else float(table.height)
     floor_z = min(0.0, top) - 0.001
     bodies += [
-        '<light name="key" pos="0.4 -0.6 2.0" dir="0 0.3 -1" castshadow="true" '
+        # key light from beyond the table, so the arm's shadow falls back towards its base
+        '<light name="key" pos="1.4 -0.3 1.6" dir="-0.55 0.15 -1" castshadow="true" '
         'diffuse=".8 .8 .8"/>',
         '<light name="fill" pos="0.4 0.8 1.5" dir="0 -0.4 -1" castshadow="false" '
         'diffuse=".3 .3 .3"/>',
@@ -216,6 +217,11 @@ def build_scene(
             tx, ty, th = table.tray
             w = 0.005
             assets.append('<material name="tray_mat" rgba="0.15 0.15 0.18 1" specular="0.1"/>')
+            # the bottom: a dark plane just above the table top (visual; objects rest on it)
+            bodies.append(
+                f'<geom name="tray_bottom" type="plane" size="{_fmt([tx, ty, 0.01])}" '
+                f'pos="{_fmt([cx, cy, top + 0.0005])}" material="tray_mat"/>'
+            )
             for k, (dx, dy, sx, sy) in enumerate(
                 [(tx, 0, w, ty), (-tx, 0, w, ty), (0, ty, tx, w), (0, -ty, tx, w)]
             ):

@@ -1,0 +1,67 @@
+"""margot-depth and eye-in-hand-localization end to end on tiny settings (rendered, so skipped
+only where EGL is absent): they write their documents and their errors are small against the
+renderer's ground truth."""
+
+import json
+
+import pytest
+
+from jaxgrasp import config as config_lib
+from jaxgrasp.experiments import CONFIG_DIR, margot_depth
+from jaxgrasp.experiments import eye_in_hand_localization as loc
+from jaxgrasp.sim import scene
+
+EGL_OK, EGL_WHY = scene.egl_available()
+pytestmark = pytest.mark.skipif(not EGL_OK, reason=f"no offscreen OpenGL (EGL) here: {EGL_WHY}")
+
+
+def _rows(out):
+    doc = json.loads((out / "results.json").read_text())
+    assert (out / "report.md").is_file()
+    for fig in doc["figures"]:
+        assert (out / fig).read_bytes()[:4] == b"\x89PNG"
+    return doc, {r["metric"]: r for r in doc["rows"]}
+
+
+def test_margot_depth_tiny(tmp_path):
+    cfg = config_lib.load(
+        CONFIG_DIR / "margot_depth.yaml",
+        margot_depth.Config,
+        [
+            "baselines_m=[0.03]",
+            "distances_m=[0.35, 0.6]",
+            "calibration_distances_m=[0.3, 0.4, 0.5, 0.6, 0.7]",
+            "objects=[{name: box, shape: box, size: [0.05, 0.035, 0.025]}]",
+        ],
+    )
+    doc, rows = _rows_after(margot_depth.run, cfg, tmp_path)
+    assert rows["baseline 3 cm, all objects: depth error, median"]["ours"] < 5.0
+    assert rows["baseline 3 cm, all objects: depth error, median"]["paper"] == 6.0
+    assert (tmp_path / "calibration_3cm.json").is_file()
+    assert len(doc["records"]) == 2
+
+
+def test_eye_in_hand_localization_tiny(tmp_path):
+    cfg = config_lib.load(CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config, ["n_trials=3"])
+    doc, rows = _rows_after(loc.run, cfg, tmp_path)
+    assert rows["targets found"]["ours"] == 1.0
+    assert rows["position error, mean"]["ours"] < 5.0
+    assert rows["hand-eye calibration: mount translation error"]["ours"] < 3.0
+
+
+def _rows_after(run, cfg, out):
+    run(cfg, out, progress=False)
+    return _rows(out)
+
+
+def test_bad_configs():
+    with pytest.raises(ValueError, match="calibration_distances_m"):
+        config_lib.load(
+            CONFIG_DIR / "margot_depth.yaml",
+            margot_depth.Config,
+            ["calibration_distances_m=[0.3, 0.4]"],
+        )
+    with pytest.raises(ValueError, match="elongated"):
+        config_lib.load(
+            CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config, ["elongated=[teapot]"]
+        )
