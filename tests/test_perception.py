@@ -308,3 +308,24 @@ def test_hand_eye_recovers_the_camera_mount():
         P.hand_eye(A, B, method="magic")
     with pytest.raises(ValueError, match="T_cam_target"):
         P.hand_eye(A, B[:, :3])
+
+
+def test_camera_to_base_is_the_fk_frame_chain():
+    chain = jg.robots.load("melfa_rv3sd")
+    q = np.array([0.2, 0.3, 1.3, 0.1, 1.1, -0.4])
+    X = np.eye(4)
+    X[:3, :3] = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    X[:3, 3] = [0.02, 0.0, 0.05]
+    p_cam = np.array([[0.01, -0.02, 0.3], [0.0, 0.0, 0.0]])
+    T = dh_fk_flange(chain, q) @ X
+    np.testing.assert_allclose(
+        P.camera_to_base(p_cam, chain, q, X), p_cam @ T[:3, :3].T + T[:3, 3], atol=1e-6
+    )
+    with pytest.raises(ValueError, match="p_cam"):
+        P.camera_to_base(np.zeros(2), chain, q, X)
+
+
+def dh_fk_flange(chain, q):
+    from . import dh_oracle
+
+    return dh_oracle.fk(chain.flange(), np.asarray(q, np.float64)[None])[0]

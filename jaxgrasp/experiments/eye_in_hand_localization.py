@@ -132,12 +132,13 @@ def _angle_mod_pi(a: float) -> float:
     return float(a)
 
 
-def localise(cfg: Config, left_rgb, right_rgb, cam, T_base_cam: np.ndarray):
+def localise(cfg: Config, left_rgb, right_rgb, cam, chain, q_left, T_flange_cam: np.ndarray):
     """The classical pipeline on one pair: (position of the top-face centre in the base frame
     [m], yaw of the major axis [rad], diagnostics). Raises ValueError when nothing is found."""
     import cv2
 
     import jaxgrasp as jg
+    from jaxgrasp.sim import scene
 
     P = jg.perception
     # The detector: Otsu on the saturation channel (the targets are coloured, the tray and the
@@ -175,7 +176,8 @@ def localise(cfg: Config, left_rgb, right_rgb, cam, T_base_cam: np.ndarray):
     m = P.shape_moments(top.astype(np.uint8) * 255)
     z_face = float(np.median(z[top]))
     p_cam = cam.backproject(np.array(m.centroid), np.array(z_face))
-    p_base = T_base_cam[:3, :3] @ p_cam + T_base_cam[:3, 3]
+    p_base = P.camera_to_base(p_cam, chain, q_left, T_flange_cam)  # eq. 24, through jg.fk
+    T_base_cam = scene.camera_pose(chain, q_left, T_flange_cam)
     # orientation from the whole silhouette (paper A's ellipse fit): its outline is sharp, the
     # top face's (from depth) is not
     sil = P.shape_moments(region)
@@ -215,7 +217,6 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     else:
         T_fc_est = T_fc
     he_t_mm = 1e3 * float(np.linalg.norm(T_fc_est[:3, 3] - T_fc[:3, 3]))
-    T_base_cam = scene.camera_pose(chain, q_left, T_fc_est)
     renderer = scene.EyeInHandCamera(model, cam)
     body_ids = {o.name: model.geom_bodyid[renderer.geom_id(o.name)] for o in objs}
     records = []
@@ -239,7 +240,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             truth = pos + [0, 0, o.half_height]
             rec = {"trial": trial, "target": o.name, "truth_m": truth.tolist(), "yaw_rad": yaw}
             try:
-                p_est, yaw_est, diag = localise(cfg, left, right, cam, T_base_cam)
+                p_est, yaw_est, diag = localise(cfg, left, right, cam, chain, q_left, T_fc_est)
                 rec.update(
                     found=True,
                     estimate_m=p_est.tolist(),

@@ -8,7 +8,12 @@ from jaxgrasp.perception.calibration import (
     hand_eye,
     target_pose_pnp,
 )
-from jaxgrasp.perception.camera import PinholeCamera, fov_from_dfov, homography
+from jaxgrasp.perception.camera import (
+    PinholeCamera,
+    camera_to_base,
+    fov_from_dfov,
+    homography,
+)
 from jaxgrasp.perception.enhance import clahe
 from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
 from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
@@ -26,6 +31,7 @@ __all__ = [
     "target_pose_pnp",
     "PinholeCamera",
     "block_matching_disparity",
+    "camera_to_base",
     "refine_subpixel",
     "ShapeMoments",
     "clahe",

@@ -93,3 +93,19 @@ def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
     if H is None or not np.all(np.isfinite(H)):
         raise ValueError("points are degenerate (collinear): no homography")
     return H / H[2, 2]
+
+
+def camera_to_base(p_cam: np.ndarray, chain, q, T_flange_cam: np.ndarray) -> np.ndarray:
+    """Paper A's eq. 24 frame chain: points (..., 3) in the camera frame [m] -> the robot's base
+    frame, through T_base_flange = ``jg.fk(chain.flange(), q)`` and the hand-eye mount
+    T_flange_cam (OpenCV camera axes)."""
+    import jaxgrasp as jg
+
+    p = np.asarray(p_cam, np.float64)
+    if p.shape[-1:] != (3,):
+        raise ValueError(f"p_cam must have shape (..., 3), got {p.shape}")
+    X = np.asarray(T_flange_cam, np.float64)
+    if X.shape != (4, 4):
+        raise ValueError(f"T_flange_cam must be (4, 4), got {X.shape}")
+    T = np.asarray(jg.fk(chain.flange(), np.asarray(q, np.float64)), np.float64) @ X
+    return p @ T[:3, :3].T + T[:3, 3]
