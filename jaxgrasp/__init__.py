@@ -23,7 +23,7 @@ from jaxgrasp.kinematics import (
 
 __version__ = "0.1.0"
 
-_LAZY = ("sim", "bench", "learning", "perception")
+_LAZY = ("sim", "bench", "learning", "perception", "grasp")
 
 __all__ = [
     "DHChain",
@@ -33,6 +33,7 @@ __all__ = [
     "dh_chain",
     "fk",
     "fk_and_jacobian",
+    "grasp",
     "ik",
     "jacobian",
     "learning",

@@ -1,0 +1,361 @@
+"""Antipodal grasp scoring of a 2-D contour for a two-finger gripper (paper C, Secs. 3.2.2-3.2.5).
+
+Every pair of contour points is scored in one jitted call, batched over contours:
+
+1. the contour is resampled by arc length to ``n_samples`` points (padding and masks are
+   handled here: the masked points are dropped first), smoothed along the closed curve with a
+   Gaussian (``smoothing`` in samples), and gets unit tangents t and outward normals n;
+2. for each pair (i, j) with grasp line u = (p_j - p_i) / |p_j - p_i|:
+
+   * friction: the line must lie inside both friction cones of half-angle atan(mu), i.e.
+     <u, -n_i> >= cos(atan(mu)) and <-u, -n_j> >= cos(atan(mu)); the term is the smaller
+     cosine (1: the line is along both normals);
+   * parallelism of the tangents: angle arccos|<t_i, t_j>| (0 = parallel), term
+     1 - angle / (pi / 2);
+   * distance from the centroid to the grasp line (eq. 18), term 1 - d / (gripper_width / 2)
+     (clipped at 0);
+   * surface uniformity (Algorithm 1): for each point, the share of a pad-long tangent segment
+     centred on it that touches the contour (within ``touch_tol``) with none of it inside the
+     object; the pair's term is the smaller of its two points; the threshold is lower for round
+     objects (eccentricity below ``round_eccentricity``), whose pads touch a curved surface;
+   * opening: min_width <= |p_j - p_i| <= gripper_width.
+
+3. a pair is valid when it passes the friction, uniformity and opening tests; its score is the
+   weighted mean of the four terms (``ScoreWeights``); the top-k valid pairs are returned (an
+   invalid slot has score -inf and valid False).
+
+For learning, ``soft_validity`` replaces each hard test by a sigmoid of its margin (temperature
+``softness``), so score * soft_validity is differentiable in the contour points.
+
+Units: contour points are multiplied by ``scale`` (e.g. metres per pixel) before anything else;
+gripper_width, pad_length, min_width and touch_tol are in those scaled units (metres).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+
+class ScoreWeights(NamedTuple):
+    """Weights of the score's terms (each term in [0, 1]; the score is their weighted mean)."""
+
+    friction: float = 1.0
+    parallelism: float = 1.0
+    centroid: float = 1.0
+    uniformity: float = 1.0
+
+
+DEFAULT_WEIGHTS = ScoreWeights()
+
+
+class Grasps(NamedTuple):
+    """Top-k grasps of each contour: leading batch dims of the input, then k.
+
+    p1, p2: (..., k, 2) contact points; center: (..., k, 2); angle: (..., k) direction of the grasp
+    line p1 -> p2 [rad] in the contour's frame; width: (..., k) opening |p2 - p1|; score (...,
+    k), -inf where no valid grasp fills the slot; valid (..., k); friction, parallelism_rad,
+    centroid_distance, uniformity: the terms (..., k); soft_validity (..., k) in [0, 1].
+    Also per contour: centroid (..., 2), eccentricity (...,) and n_valid (...,), the number of
+    valid pairs.
+    """
+
+    p1: Array
+    p2: Array
+    center: Array
+    angle: Array
+    width: Array
+    score: Array
+    valid: Array
+    friction: Array
+    parallelism_rad: Array
+    centroid_distance: Array
+    uniformity: Array
+    soft_validity: Array
+    centroid: Array
+    eccentricity: Array
+    n_valid: Array
+
+
+def _norm(v):
+    """Euclidean norm over the last axis with a finite gradient at 0 (coincident points)."""
+    return jnp.sqrt(jnp.maximum(jnp.sum(v * v, axis=-1), 1e-30))
+
+
+def _compact(points, mask):
+    """Valid points first (stable order), and their count."""
+    order = jnp.argsort(~mask, stable=True)
+    return points[order], jnp.sum(mask)
+
+
+def resample_closed(points, mask, n_samples: int):
+    """(N, 2) points of a closed polygon (masked ones dropped) -> (n_samples, 2) points equally
+    spaced in arc length, starting at the first valid point."""
+    pts, n = _compact(points, mask)
+    N = pts.shape[0]
+    idx = jnp.arange(N)
+    nxt = jnp.where(idx + 1 < n, idx + 1, 0)
+    seg = pts[nxt] - pts
+    seg_len = jnp.where(idx < n, _norm(seg), 0.0)
+    cum = jnp.concatenate([jnp.zeros(1, pts.dtype), jnp.cumsum(seg_len)])
+    total = cum[-1]
+    s = jnp.arange(n_samples, dtype=pts.dtype) * total / n_samples
+    k = jnp.clip(jnp.searchsorted(cum, s, side="right") - 1, 0, N - 1)
+    frac = jnp.where(seg_len[k] > 0, (s - cum[k]) / jnp.where(seg_len[k] > 0, seg_len[k], 1), 0)
+    return pts[k] + frac[:, None] * seg[k], total
+
+
+def polygon_moments(p):
+    """Signed area, centroid (2,) and eccentricity of the polygon with vertices p (K, 2)."""
+    x, y = p[:, 0], p[:, 1]
+    x1, y1 = jnp.roll(x, -1), jnp.roll(y, -1)
+    cross = x * y1 - x1 * y
+    A = 0.5 * jnp.sum(cross)
+    A_safe = jnp.where(jnp.abs(A) > 0, A, 1.0)
+    cx = jnp.sum((x + x1) * cross) / (6 * A_safe)
+    cy = jnp.sum((y + y1) * cross) / (6 * A_safe)
+    ixx = jnp.sum((x * x + x * x1 + x1 * x1) * cross) / (12 * A_safe) - cx * cx
+    iyy = jnp.sum((y * y + y * y1 + y1 * y1) * cross) / (12 * A_safe) - cy * cy
+    ixy = jnp.sum((x * y1 + 2 * x * y + 2 * x1 * y1 + x1 * y) * cross) / (24 * A_safe) - cx * cy
+    half_tr, det = 0.5 * (ixx + iyy), ixx * iyy - ixy * ixy
+    disc = jnp.sqrt(jnp.maximum(half_tr**2 - det, 1e-30))  # (finite gradient for a disk)
+    l1, l2 = half_tr + disc, jnp.maximum(half_tr - disc, 0.0)
+    ecc = jnp.sqrt(jnp.clip(1.0 - l2 / jnp.where(l1 > 0, l1, 1.0), 1e-12, 1.0))
+    return A, jnp.stack([cx, cy]), ecc
+
+
+def _smooth_closed(p, sigma: float):
+    """Gaussian smoothing along a closed curve of K equally spaced samples (sigma in samples)."""
+    K = p.shape[0]
+    d = jnp.arange(K)
+    dist = jnp.minimum(jnp.abs(d[:, None] - d[None, :]), K - jnp.abs(d[:, None] - d[None, :]))
+    w = jnp.exp(-0.5 * (dist / jnp.maximum(sigma, 1e-3)) ** 2)
+    w = w / jnp.sum(w, axis=1, keepdims=True)
+    return w @ p
+
+
+def _segment_distance(q, a, b):
+    """Distances from points q (M, 2) to segments a -> b (E, 2): (M, E)."""
+    ab = b - a
+    t = jnp.sum((q[:, None, :] - a[None]) * ab[None], -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-30)
+    t = jnp.clip(t, 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return _norm(q[:, None, :] - closest)
+
+
+def _inside(q, a, b):
+    """Point-in-polygon (crossing number) of points q (M, 2) for the polygon of edges a -> b."""
+    ya, yb = a[:, 1], b[:, 1]
+    qy = q[:, 1:2]
+    straddle = (ya[None] > qy) != (yb[None] > qy)
+    dy = jnp.where(yb - ya == 0, 1.0, yb - ya)
+    x_cross = a[None, :, 0] + (qy - ya[None]) * (b[None, :, 0] - a[None, :, 0]) / dy[None]
+    hits = straddle & (q[:, 0:1] < x_cross)
+    return (jnp.sum(hits, axis=1) % 2) == 1
+
+
+def surface_uniformity(p, t, pad_length, touch_tol, n_pad: int = 17):
+    """Algorithm 1 for every point: share of the tangent segment p + s t, |s| <= pad_length / 2,
+    within touch_tol of the contour, and 0 where any of it lies inside the object deeper than
+    touch_tol. p, t: (K, 2) -> (K,)."""
+    s = jnp.linspace(-0.5, 0.5, n_pad) * pad_length
+    q = (p[:, None, :] + s[None, :, None] * t[:, None, :]).reshape(-1, 2)
+    a, b = p, jnp.roll(p, -1, axis=0)
+    dist = jnp.min(_segment_distance(q, a, b), axis=1)
+    touching = dist <= touch_tol
+    deep_inside = _inside(q, a, b) & (dist > touch_tol)
+    K = p.shape[0]
+    share = jnp.mean(touching.reshape(K, n_pad), axis=1)
+    return jnp.where(jnp.any(deep_inside.reshape(K, n_pad), axis=1), 0.0, share)
+
+
+def _one(
+    contour,
+    mask,
+    mu,
+    gripper_width,
+    pad_length,
+    min_width,
+    touch_tol,
+    uniformity_threshold,
+    round_uniformity_threshold,
+    round_eccentricity,
+    smoothing,
+    softness,
+    weights,
+    *,
+    n_samples: int,
+    top_k: int,
+):
+    p_raw, _ = resample_closed(contour, mask, n_samples)
+    p = _smooth_closed(p_raw, smoothing)
+    area, centroid, ecc = polygon_moments(p)
+    orient = jnp.where(area >= 0, 1.0, -1.0)
+    tang = jnp.roll(p, -1, axis=0) - jnp.roll(p, 1, axis=0)
+    tang = tang / jnp.maximum(_norm(tang), 1e-12)[:, None]
+    normal = orient * jnp.stack([tang[:, 1], -tang[:, 0]], axis=-1)  # outward
+    uni = surface_uniformity(p, tang, pad_length, touch_tol)
+
+    cos_cone = 1.0 / jnp.sqrt(1.0 + mu**2)  # cos(atan(mu))
+    uni_thr = jnp.where(ecc < round_eccentricity, round_uniformity_threshold, uniformity_threshold)
+    w = jnp.asarray(weights, p.dtype)
+
+    def pair_terms(i, j):
+        """Terms, score, hard validity and soft validity of pairs (i, j) (index arrays)."""
+        diff = p[j] - p[i]
+        width = _norm(diff)
+        u = diff / jnp.maximum(width, 1e-12)[..., None]
+        cos_i = -jnp.sum(u * normal[i], -1)  # <u, -n_i>
+        cos_j = jnp.sum(u * normal[j], -1)  # <-u, -n_j>
+        friction = jnp.minimum(cos_i, cos_j)
+        # (arccos has an infinite slope at 1: clip just below it)
+        par = jnp.arccos(jnp.clip(jnp.abs(jnp.sum(tang[i] * tang[j], -1)), 0.0, 1.0 - 1e-6))
+        rel = centroid - p[i]
+        cdist = jnp.abs(diff[..., 0] * rel[..., 1] - diff[..., 1] * rel[..., 0]) / jnp.maximum(
+            width, 1e-12
+        )
+        uni_pair = jnp.minimum(uni[i], uni[j])
+        terms = (
+            friction,
+            1.0 - par / (0.5 * jnp.pi),
+            jnp.clip(1.0 - cdist / (0.5 * gripper_width), 0.0, 1.0),
+            uni_pair,
+        )
+        score = sum(wk * tk for wk, tk in zip(w, terms, strict=True)) / jnp.maximum(
+            jnp.sum(w), 1e-12
+        )
+        valid = (
+            (i < j)
+            & (friction >= cos_cone)
+            & (uni_pair >= uni_thr)
+            & (width <= gripper_width)
+            & (width >= min_width)
+        )
+        sig = lambda m: jax.nn.sigmoid(m / softness)  # noqa: E731
+        soft = (
+            sig(friction - cos_cone)
+            * sig(uni_pair - uni_thr)
+            * sig((gripper_width - width) / jnp.maximum(gripper_width, 1e-12))
+            * sig((width - min_width) / jnp.maximum(gripper_width, 1e-12))
+        )
+        return friction, par, cdist, uni_pair, score, valid, soft
+
+    # every pair at once (K x K), then the reported terms again at the top-k pairs only
+    ii, jj = jnp.meshgrid(jnp.arange(n_samples), jnp.arange(n_samples), indexing="ij")
+    *_, score, valid, _ = pair_terms(ii, jj)
+    ranked = jnp.where(valid, score, -jnp.inf).reshape(-1)
+    best, flat = jax.lax.top_k(ranked, top_k)
+    i, j = flat // n_samples, flat % n_samples
+    friction, par, cdist, uni_pair, _, _, soft = pair_terms(i, j)
+    p1, p2 = p_raw[i], p_raw[j]  # contacts on the measured (unsmoothed) contour
+    d = p2 - p1
+    return Grasps(
+        p1=p1,
+        p2=p2,
+        center=0.5 * (p1 + p2),
+        angle=jnp.arctan2(d[:, 1], d[:, 0]),
+        width=_norm(d),
+        score=best,
+        valid=jnp.isfinite(best),
+        friction=friction,
+        parallelism_rad=par,
+        centroid_distance=cdist,
+        uniformity=uni_pair,
+        soft_validity=soft,
+        centroid=centroid,
+        eccentricity=ecc,
+        n_valid=jnp.sum(valid),
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("n_samples", "top_k"))
+def _kernel(contour, mask, scalars, weights, *, n_samples, top_k):
+    batch = contour.shape[:-2]
+    c = contour.reshape((-1,) + contour.shape[-2:])
+    m = mask.reshape((-1, mask.shape[-1]))
+    f = functools.partial(_one, n_samples=n_samples, top_k=top_k)
+    out = jax.vmap(lambda ci, mi: f(ci, mi, *scalars, weights))(c, m)
+    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
+
+
+def antipodal_grasps(
+    contour: Float[Array, "*batch N 2"],
+    *,
+    mu: float,
+    gripper_width: float,
+    pad_length: float,
+    top_k: int = 10,
+    mask=None,
+    scale: float = 1.0,
+    n_samples: int = 128,
+    min_width: float = 0.0,
+    touch_tol: float | None = None,
+    uniformity_threshold: float = 0.8,
+    round_uniformity_threshold: float = 0.4,
+    round_eccentricity: float = 0.5,
+    smoothing: float = 1.5,
+    softness: float = 0.05,
+    weights: ScoreWeights = DEFAULT_WEIGHTS,
+) -> Grasps:
+    """Top-k antipodal grasps of each closed contour (module docstring for every term).
+
+    Args:
+      contour: (..., N, 2) points of closed contours in order (either direction), N >= 3.
+      mu: friction coefficient (paper C Table 5: steel-steel 0.5-0.8, ...), > 0.
+      gripper_width: largest opening; pad_length: finger pad length (scaled units).
+      top_k: number of grasps returned per contour (<= n_samples (n_samples - 1) / 2).
+      mask: optional (..., N) bool, False for padding points.
+      scale: multiplies the contour (e.g. metres per pixel).
+      n_samples: points after arc-length resampling (the pairs are n_samples^2).
+      touch_tol: how close a pad sample must be to the contour to touch it (default 2% of
+        pad_length).
+
+    Raises:
+      ValueError: for a wrong shape, fewer than 3 valid points, non-finite points (checked when
+        the inputs are concrete; under an outer jit such contours give no valid grasp), or
+        non-positive mu / widths.
+    """
+    c = jnp.asarray(contour)
+    if c.ndim < 2 or c.shape[-1] != 2:
+        raise ValueError(f"contour must have shape (..., N, 2), got {c.shape}")
+    if not jnp.issubdtype(c.dtype, jnp.floating):
+        c = c.astype(jnp.float32)
+    m = jnp.ones(c.shape[:-1], bool) if mask is None else jnp.asarray(mask, bool)
+    if m.shape != c.shape[:-1]:
+        raise ValueError(f"mask must have shape {c.shape[:-1]}, got {m.shape}")
+    for name, v in (("mu", mu), ("gripper_width", gripper_width), ("pad_length", pad_length)):
+        if not np.isfinite(v) or v <= 0:
+            raise ValueError(f"{name} must be finite and > 0, got {v}")
+    if not 1 <= top_k <= n_samples * (n_samples - 1) // 2:
+        raise ValueError(f"top_k must be in [1, n_samples (n_samples - 1) / 2], got {top_k}")
+    if n_samples < 8:
+        raise ValueError(f"n_samples must be >= 8, got {n_samples}")
+    if not isinstance(c, jax.core.Tracer) and not isinstance(m, jax.core.Tracer):
+        counts = np.asarray(jnp.sum(m, axis=-1))
+        if np.any(counts < 3):
+            raise ValueError(f"every contour needs at least 3 valid points, got {counts.min()}")
+        if not bool(jnp.all(jnp.isfinite(c) | ~m[..., None])):
+            raise ValueError("contour has non-finite points (mask them out or remove them)")
+    c = c * scale
+    tol = 0.02 * pad_length if touch_tol is None else touch_tol
+    scalars = tuple(
+        jnp.asarray(v, c.dtype)
+        for v in (
+            mu,
+            gripper_width,
+            pad_length,
+            min_width,
+            tol,
+            uniformity_threshold,
+            round_uniformity_threshold,
+            round_eccentricity,
+            smoothing,
+            softness,
+        )
+    )
+    return _kernel(c, m, scalars, tuple(weights), n_samples=n_samples, top_k=top_k)
