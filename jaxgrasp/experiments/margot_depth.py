@@ -93,7 +93,16 @@ PAPER = {
     "mean_mm": 6.0,
     "median_mm": 6.0,
 }  # "< 1 cm, worst 1.3, mean, median < 0.6"
-PAPER_TIMES_MS = {"preprocessing": 1.0, "geometric analysis": 5.0, "depth": 5.0}
+PAPER_TIMES_MS = {
+    "preprocessing": 1.0,
+    "geometric analysis": 5.0,
+    "grasp determination": 30.0,
+    "depth": 5.0,
+}
+
+
+# PRBT 6 with a two-finger gripper (paper C): opening, pad length [m], steel-on-steel friction
+GRIPPER = {"mu": 0.5, "gripper_width": 0.09, "pad_length": 0.02, "top_k": 5}
 
 
 def num_disparities(cfg: Config, baseline_m: float, focal_px: float) -> int:
@@ -242,8 +251,23 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                     times["preprocessing"].append(time.perf_counter() - t0)
                     t0 = time.perf_counter()
                     full_mask = (f_l.segmentation == gid).astype(np.uint8) * 255
-                    jg.perception.shape_moments(jg.perception.largest_contour(full_mask))
+                    contour = jg.perception.largest_contour(full_mask)
+                    jg.perception.shape_moments(contour)
                     times["geometric analysis"].append(time.perf_counter() - t0)
+                    # grasp determination: every antipodal pair of the contour (jg.grasp), in
+                    # metres at the object's true depth (the order of Table 6's modules)
+                    pts, pmask = jg.grasp.pad_contours([contour])
+                    scale = float(np.median(f_l.depth[mask])) / rig.cam.fx
+                    grasp = lambda pts=pts, pmask=pmask, scale=scale: (  # noqa: E731
+                        jg.grasp.antipodal_grasps(
+                            pts, mask=pmask, scale=scale, **GRIPPER
+                        ).score.block_until_ready()
+                    )
+                    if not times["grasp determination"]:
+                        grasp()  # compile once (same shapes every capture)
+                    t0 = time.perf_counter()
+                    grasp()
+                    times["grasp determination"].append(time.perf_counter() - t0)
                     t0 = time.perf_counter()
                     disp = _disparity(cfg, f_l, f_r, n_disp)
                     d_obj = float(np.nanmedian(disp[mask]))
@@ -293,7 +317,6 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             "calibrations": {f"{b:g}": dataclasses.asdict(c) for b, (c, _) in calibrations.items()},
             "figures": figures,
             "wall_seconds": time.perf_counter() - t_start,
-            "not_measured": "grasp determination (30 ms in Table 6): the grasp scorer is issue 5",
         },
     )
     common.write_results(

@@ -359,3 +359,17 @@ def antipodal_grasps(
         )
     )
     return _kernel(c, m, scalars, tuple(weights), n_samples=n_samples, top_k=top_k)
+
+
+def pad_contours(contours, n_points: int = 1024):
+    """A list of (N_i, 2) contours -> ((B, n_points, 2) float32, (B, n_points) mask), so that
+    contours of any length share one compiled ``antipodal_grasps`` (a longer contour is
+    subsampled evenly to n_points)."""
+    out = np.zeros((len(contours), n_points, 2), np.float32)
+    mask = np.zeros((len(contours), n_points), bool)
+    for b, c in enumerate(contours):  # host-side packing of a few arrays, before the jitted call
+        c = np.asarray(c, np.float32).reshape(-1, 2)
+        if len(c) > n_points:
+            c = c[np.linspace(0, len(c), n_points, endpoint=False).astype(int)]
+        out[b, : len(c)], mask[b, : len(c)] = c, True
+    return out, mask
