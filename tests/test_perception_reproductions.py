@@ -39,6 +39,12 @@ def test_margot_depth_tiny(tmp_path):
     assert rows["baseline 3 cm, all objects: depth error, median"]["paper"] == 6.0
     assert (tmp_path / "calibration_3cm.json").is_file()
     assert len(doc["records"]) == 2
+    # the saved calibration is reused by a second run: same depths without new flat captures
+    again = config_lib.with_overrides(cfg, [f"calibration_dir={tmp_path}"])
+    doc2, rows2 = _rows_after(margot_depth.run, again, tmp_path / "reuse")
+    assert [r["calibrated_depth_m"] for r in doc2["records"]] == pytest.approx(
+        [r["calibrated_depth_m"] for r in doc["records"]], abs=1e-9
+    )
 
 
 def test_eye_in_hand_localization_tiny(tmp_path):

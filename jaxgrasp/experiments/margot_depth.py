@@ -68,6 +68,9 @@ class Config:
         default_factory=lambda: [0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7]
     )
     objects: list[ObjectConfig] = dataclasses.field(default_factory=list)
+    # reuse the calibration_<b>cm.json files of an earlier run (same camera and matcher) instead
+    # of capturing the flat targets again; null: calibrate in this run
+    calibration_dir: str | None = None
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -189,9 +192,19 @@ def _disparity(cfg: Config, frame_l, frame_r, n_disp: int):
 def calibrate(cfg: Config, baseline_m: float, out: Path, progress=None):
     """Paper C's calibration for one baseline: captures of the flat table (no objects) at the
     calibration distances, median disparity and median rendered depth over the central half of
-    the image, curve fit; saved to out/calibration_<b>cm.json. Returns (calibration, captures)."""
+    the image, curve fit; saved to out/calibration_<b>cm.json (or loaded from
+    ``cfg.calibration_dir``: saved and reused). Returns (calibration, captures, numDisparities)."""
     import jaxgrasp as jg
 
+    name = f"calibration_{100 * baseline_m:g}cm.json"
+    if cfg.calibration_dir is not None:
+        cal = jg.perception.DepthCalibration.load(Path(cfg.calibration_dir) / name)
+        if abs(cal.baseline_m - baseline_m) > 1e-9:
+            raise ValueError(f"{name} in calibration_dir is for baseline {cal.baseline_m} m")
+        cal.save(out / name)
+        if progress is not None:
+            progress.update(len(cfg.calibration_distances_m))
+        return cal, (np.array([]), np.array([])), cal.num_disparities
     rig = _Rig(cfg, [])
     try:
         n_disp = num_disparities(cfg, baseline_m, rig.cam.fx)
@@ -208,7 +221,7 @@ def calibrate(cfg: Config, baseline_m: float, out: Path, progress=None):
         cal = jg.perception.DepthCalibration.fit(
             d_med, z_med, num_disparities=n_disp, baseline_m=baseline_m
         )
-        cal.save(out / f"calibration_{100 * baseline_m:g}cm.json")
+        cal.save(out / name)
         return cal, (np.array(d_med), np.array(z_med)), n_disp
     finally:
         rig.renderer.close()
@@ -367,6 +380,11 @@ def _figures(out: Path, cfg: Config, calibrations: dict, records: list[dict]) ->
     fig, ax = plt.subplots(figsize=(6, 4))
     for b, (cal, (d, z)) in calibrations.items():
         (line,) = ax.plot(d / cal.num_disparities, 100 * z, "o", label=f"b = {100 * b:g} cm")
+        if d.size == 0:  # a reused calibration: the curve over the distances it was fitted for
+            fb = cal.a * cal.num_disparities
+            d = np.array(
+                [fb / max(cfg.calibration_distances_m), fb / min(cfg.calibration_distances_m)]
+            )
         dd = np.linspace(d.min() * 0.9, d.max() * 1.1, 100)
         ax.plot(dd / cal.num_disparities, 100 * cal.depth(dd), "-", color=line.get_color())
     ax.set_xlabel("normalised disparity d / numDisparities")
