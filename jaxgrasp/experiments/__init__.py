@@ -25,4 +25,9 @@ REPRODUCTIONS = {
         "eye_in_hand_localization.yaml",
         "paper A, Table 5: target localisation with the stereo-like eye-in-hand camera",
     ),
+    "lfd-grasp": (
+        "jaxgrasp.experiments.lfd_grasp",
+        "lfd_grasp.yaml",
+        "paper B, Table 5.4: grasp success per object (MJX trials of scored antipodal grasps)",
+    ),
 }
