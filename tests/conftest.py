@@ -1,7 +1,12 @@
+import ctypes.util
 import os
 
 # offscreen rendering without a display (must be set before MuJoCo is imported)
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+if (
+    "MUJOCO_GL" not in os.environ
+    and not os.environ.get("DISPLAY")
+    and ctypes.util.find_library("EGL")  # without libEGL, MuJoCo's EGL import fails outright
+):
     os.environ["MUJOCO_GL"] = "egl"
 
 import jax

@@ -4,9 +4,14 @@ on these). Importing this package loads MuJoCo; ``jaxgrasp.kinematics`` never do
 Offscreen rendering needs an OpenGL backend chosen before MuJoCo is imported: without a display
 we default MUJOCO_GL to "egl" (Debian: apt-get install libegl1 libegl-mesa0)."""
 
+import ctypes.util
 import os
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+if (
+    "MUJOCO_GL" not in os.environ
+    and not os.environ.get("DISPLAY")
+    and ctypes.util.find_library("EGL")  # without libEGL, MuJoCo's EGL import fails outright
+):
     os.environ["MUJOCO_GL"] = "egl"
 
 from jaxgrasp.sim.kinematics import mj_site_poses, mjx_site_poses  # noqa: E402
