@@ -29,8 +29,10 @@ from jax.experimental.pallas import triton as pl_triton
 
 from jaxgrasp.kinematics.chain import DHChain
 
-BLOCK = 128  # poses per Triton program (one per thread with 4 warps)
-NUM_WARPS = 4
+# Poses per Triton program and warps per program (H100: 128 / 4, see experiments/results/
+# fk_pallas_h100.txt; overridable for tuning runs)
+BLOCK = int(os.environ.get("JAXGRASP_PALLAS_BLOCK", "128"))
+NUM_WARPS = int(os.environ.get("JAXGRASP_PALLAS_WARPS", "4"))
 # The Pallas path can be switched off (JAXGRASP_PALLAS=0) to compare against the XLA kernels.
 ENABLED = os.environ.get("JAXGRASP_PALLAS", "1") != "0"
 # Tests set this to run the Pallas kernels through the interpreter on any backend.
