@@ -30,4 +30,9 @@ REPRODUCTIONS = {
         "lfd_grasp.yaml",
         "paper B, Table 5.4: grasp success per object (MJX trials of scored antipodal grasps)",
     ),
+    "grasp-quality": (
+        "jaxgrasp.experiments.grasp_quality",
+        "grasp_quality.yaml",
+        "beyond papers B/C: does the antipodal score predict physical success (MJX trials)",
+    ),
 }
