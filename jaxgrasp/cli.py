@@ -120,6 +120,20 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_grasp(args: argparse.Namespace) -> int:
+    from jaxgrasp.bench import grasp as bg
+    from jaxgrasp.bench import kinematics as bk
+
+    kwargs = {}
+    if args.quick:
+        kwargs.update(n_contours=32, n_points=128, numpy_contours=4, trial_batch=8, repeats=3)
+    result = bg.run(**kwargs)
+    print(bg.format_table(result))
+    bk.write_json_atomic(result, args.out)
+    print(f"\nwrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxgrasp", description="Differentiable robot kinematics and grasping research in JAX."
@@ -175,6 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_kin.add_argument("--no-progress", action="store_true", help="no progress bar")
     p_kin.add_argument("--out", default="out/bench_kinematics.json", help="JSON output path")
     p_kin.set_defaults(func=_bench_kinematics)
+    p_gr = bench_sub.add_parser(
+        "grasp", help="antipodal pair evaluations/s (vs NumPy) and MJX grasp trials/s"
+    )
+    p_gr.add_argument("--quick", action="store_true", help="small sizes (CPU smoke run, ~1 minute)")
+    p_gr.add_argument("--out", default="out/bench_grasp.json", help="JSON output path")
+    p_gr.set_defaults(func=_bench_grasp)
     return parser
 
 

@@ -159,19 +159,43 @@ def _inside(q, a, b):
     return (jnp.sum(hits, axis=1) % 2) == 1
 
 
-def surface_uniformity(p, t, pad_length, touch_tol, n_pad: int = 17):
+def surface_uniformity(p, t, pad_length, touch_tol, n_pad: int = 9, window: int = 32):
     """Algorithm 1 for every point: share of the tangent segment p + s t, |s| <= pad_length / 2,
     within touch_tol of the contour, and 0 where any of it lies inside the object deeper than
-    touch_tol. p, t: (K, 2) -> (K,)."""
-    s = jnp.linspace(-0.5, 0.5, n_pad) * pad_length
-    q = (p[:, None, :] + s[None, :, None] * t[:, None, :]).reshape(-1, 2)
-    a, b = p, jnp.roll(p, -1, axis=0)
-    dist = jnp.min(_segment_distance(q, a, b), axis=1)
-    touching = dist <= touch_tol
-    deep_inside = _inside(q, a, b) & (dist > touch_tol)
+    touch_tol. p, t: (K, 2) equally spaced samples of a closed contour -> (K,).
+
+    Local: each pad sample is compared with the ``window`` contour segments on either side of
+    its point (a pad touches the contour near its own contact; the window must span half a pad:
+    window * spacing >= pad_length / 2), and "inside" is the sign of its offset from the nearest
+    of them along that segment's outward normal. Cost K * n_pad * 2 window instead of K^2 n_pad.
+    """
     K = p.shape[0]
-    share = jnp.mean(touching.reshape(K, n_pad), axis=1)
-    return jnp.where(jnp.any(deep_inside.reshape(K, n_pad), axis=1), 0.0, share)
+    w = min(int(window), K // 2)
+    s = jnp.linspace(-0.5, 0.5, n_pad) * pad_length
+    q = p[:, None, :] + s[None, :, None] * t[:, None, :]  # (K, n_pad, 2)
+    idx = (jnp.arange(K)[:, None] + jnp.arange(-w, w)[None, :]) % K  # (K, 2w) segment starts
+    a, b = p[idx], p[(idx + 1) % K]  # (K, 2w, 2)
+    ab = b - a
+    rel = q[:, :, None, :] - a[:, None, :, :]  # (K, n_pad, 2w, 2)
+    len2 = jnp.maximum(jnp.sum(ab * ab, -1), 1e-30)[:, None, :]
+    f = jnp.clip(jnp.sum(rel * ab[:, None], -1) / len2, 0.0, 1.0)
+    off = rel - f[..., None] * ab[:, None]
+    dist = _norm(off)  # (K, n_pad, 2w)
+    nearest = jnp.argmin(dist, axis=-1)
+    d_min = jnp.min(dist, axis=-1)
+    # outward normal of the nearest segment (orientation from the polygon's signed area)
+    x, y = p[:, 0], p[:, 1]
+    orient = jnp.where(jnp.sum(x * jnp.roll(y, -1) - jnp.roll(x, -1) * y) >= 0, 1.0, -1.0)
+    seg_n = orient * jnp.stack([ab[..., 1], -ab[..., 0]], -1) / jnp.sqrt(len2[:, 0, :, None])
+    n_near = jnp.take_along_axis(seg_n[:, None], nearest[..., None, None], axis=2)[:, :, 0]
+    off_near = jnp.take_along_axis(off, nearest[..., None, None], axis=2)[:, :, 0]
+    inside = jnp.sum(off_near * n_near, -1) < 0
+    # touching: 1 within touch_tol, falling linearly to 0 at twice that (a continuous share,
+    # so that ties between points of a sampled curve are not decided by discretisation)
+    touching = jnp.clip(2.0 - d_min / touch_tol, 0.0, 1.0)
+    deep_inside = inside & (d_min > 2 * touch_tol)
+    share = jnp.mean(touching, axis=1)
+    return jnp.where(jnp.any(deep_inside, axis=1), 0.0, share)
 
 
 def _one(
@@ -205,21 +229,25 @@ def _one(
     uni_thr = jnp.where(ecc < round_eccentricity, round_uniformity_threshold, uniformity_threshold)
     w = jnp.asarray(weights, p.dtype)
 
-    def pair_terms(i, j):
-        """Terms, score, hard validity and soft validity of pairs (i, j) (index arrays)."""
-        diff = p[j] - p[i]
+    def pair_terms(get_i, get_j, upper):
+        """Terms, score, hard validity and soft validity of pairs: get_i(a) / get_j(a) pick the
+        first / second point's rows of a per-point array a (broadcast views for all pairs,
+        gathers for the top-k)."""
+        pi, pj = get_i(p), get_j(p)
+        diff = pj - pi
         width = _norm(diff)
         u = diff / jnp.maximum(width, 1e-12)[..., None]
-        cos_i = -jnp.sum(u * normal[i], -1)  # <u, -n_i>
-        cos_j = jnp.sum(u * normal[j], -1)  # <-u, -n_j>
+        cos_i = -jnp.sum(u * get_i(normal), -1)  # <u, -n_i>
+        cos_j = jnp.sum(u * get_j(normal), -1)  # <-u, -n_j>
         friction = jnp.minimum(cos_i, cos_j)
         # (arccos has an infinite slope at 1: clip just below it)
-        par = jnp.arccos(jnp.clip(jnp.abs(jnp.sum(tang[i] * tang[j], -1)), 0.0, 1.0 - 1e-6))
-        rel = centroid - p[i]
+        dot_t = jnp.sum(get_i(tang) * get_j(tang), -1)
+        par = jnp.arccos(jnp.clip(jnp.abs(dot_t), 0.0, 1.0 - 1e-6))
+        rel = centroid - pi
         cdist = jnp.abs(diff[..., 0] * rel[..., 1] - diff[..., 1] * rel[..., 0]) / jnp.maximum(
             width, 1e-12
         )
-        uni_pair = jnp.minimum(uni[i], uni[j])
+        uni_pair = jnp.minimum(get_i(uni[:, None])[..., 0], get_j(uni[:, None])[..., 0])
         terms = (
             friction,
             1.0 - par / (0.5 * jnp.pi),
@@ -230,7 +258,7 @@ def _one(
             jnp.sum(w), 1e-12
         )
         valid = (
-            (i < j)
+            upper
             & (friction >= cos_cone)
             & (uni_pair >= uni_thr)
             & (width <= gripper_width)
@@ -246,12 +274,14 @@ def _one(
         return friction, par, cdist, uni_pair, score, valid, soft
 
     # every pair at once (K x K), then the reported terms again at the top-k pairs only
-    ii, jj = jnp.meshgrid(jnp.arange(n_samples), jnp.arange(n_samples), indexing="ij")
-    *_, score, valid, _ = pair_terms(ii, jj)
+    ar = jnp.arange(n_samples)
+    *_, score, valid, _ = pair_terms(
+        lambda a: a[:, None], lambda a: a[None, :], ar[:, None] < ar[None, :]
+    )
     ranked = jnp.where(valid, score, -jnp.inf).reshape(-1)
     best, flat = jax.lax.top_k(ranked, top_k)
     i, j = flat // n_samples, flat % n_samples
-    friction, par, cdist, uni_pair, _, _, soft = pair_terms(i, j)
+    friction, par, cdist, uni_pair, _, _, soft = pair_terms(lambda a: a[i], lambda a: a[j], i < j)
     p1, p2 = p_raw[i], p_raw[j]  # contacts on the measured (unsmoothed) contour
     d = p2 - p1
     return Grasps(
@@ -278,9 +308,15 @@ def _kernel(contour, mask, scalars, weights, *, n_samples, top_k):
     batch = contour.shape[:-2]
     c = contour.reshape((-1,) + contour.shape[-2:])
     m = mask.reshape((-1, mask.shape[-1]))
+    n = c.shape[0]
+    if n == 1:
+        # XLA on the CPU (jax 0.10.2) miscompiles broadcast multiply-and-sum "outer products"
+        # such as sum(t[:, :, None] * t[:, None, :], -1) when the leading axis has size 1
+        # (tests/test_grasp.py checks single against batched calls); a batch of 2 is not hit.
+        c, m = jnp.concatenate([c, c]), jnp.concatenate([m, m])
     f = functools.partial(_one, n_samples=n_samples, top_k=top_k)
     out = jax.vmap(lambda ci, mi: f(ci, mi, *scalars, weights))(c, m)
-    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
+    return jax.tree.map(lambda a: a[:n].reshape(batch + a.shape[1:]), out)
 
 
 def antipodal_grasps(
