@@ -11,7 +11,7 @@ objects:
   - {name: pentagon, shape: prism, size: [0.035, 0.015], sides: 5}
 attempts: 20
 top_k: 32
-n_random: 16
+n_random: 8
 workspace_half_extent_m: 0.1
 noise: {position_m: 0.003, yaw_deg: 3.0}
 scorer: {mu: 0.5, pad_length: 0.024, n_samples: 96}

@@ -3,10 +3,11 @@
 Simulated setting: for each object (paper B's four and irregular convex prisms) and each of
 ``attempts`` random poses, the scorer ranks the pairs of the silhouette seen at the perceived
 pose (true pose + noise); we execute in MJX (``jaxgrasp.sim.grasp_trials``) its top ``top_k``
-grasps, ``n_random`` random antipodal-free pairs (two contour points chosen at random, opening
-within the gripper) and the classical centroid grasp across the silhouette's minor axis.
-Reported: precision of the top-1 and top-5 grasps, success of the random pairs and of the
-centroid grasp, and success against score deciles of the ranked grasps (PNG).
+grasps, ``n_random`` random pairs of silhouette points (opening within the gripper), as many
+random antipodal pairs (random pairs kept only if the grasp line is inside both friction
+cones) and the classical centroid grasp across the silhouette's minor axis. Reported: precision
+of the top-1 and top-5 grasps, the success of each baseline, and success against score deciles
+of the ranked grasps (PNG).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class Config:
     objects: list[QualityObject] = dataclasses.field(default_factory=list)
     attempts: int = 20
     top_k: int = 32
-    n_random: int = 16
+    n_random: int = 8  # random pairs, and as many random antipodal pairs
     workspace_half_extent_m: float = 0.1
     noise: NoiseConfig = dataclasses.field(default_factory=lambda: NoiseConfig(0.003, 3.0))
     scorer: ScorerConfig = dataclasses.field(default_factory=ScorerConfig)
@@ -86,16 +87,30 @@ def _candidates(cfg: Config, obj, rng: np.random.Generator):
     ranked = np.c_[np.asarray(g.center), np.asarray(g.angle) - np.pi / 2, np.asarray(g.width)]
     kinds = [("ranked", r) if valid[r] else ("invalid", r) for r in range(cfg.top_k)]
     scores = list(np.where(valid, np.asarray(g.score), np.nan))
-    # random pairs of silhouette points (opening within the gripper)
-    rand = []
-    while len(rand) < cfg.n_random:
+    # random pairs of silhouette points (opening within the gripper), and random *antipodal*
+    # pairs: the same, kept only if the line lies in both friction cones (no other term)
+    t = np.roll(sil, -1, 0) - np.roll(sil, 1, 0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    normal = np.c_[t[:, 1], -t[:, 0]]  # outward for the counter-clockwise silhouette
+    cos_cone = 1 / np.sqrt(1 + cfg.scorer.mu**2)
+    rand, anti = [], []
+    for _ in range(20_000):  # rejection sampling on the host (a few pairs per attempt)
+        if len(rand) >= cfg.n_random and len(anti) >= cfg.n_random:
+            break
         i, j = rng.integers(len(sil), size=2)
         d = sil[j] - sil[i]
         w = float(np.hypot(*d))
-        if 0.005 < w < max_w:
-            rand.append(np.r_[0.5 * (sil[i] + sil[j]), np.arctan2(d[1], d[0]) - np.pi / 2, w])
-    kinds += [("random", -1)] * cfg.n_random
-    scores += [np.nan] * cfg.n_random
+        if not 0.005 < w < max_w:
+            continue
+        g_ij = np.r_[0.5 * (sil[i] + sil[j]), np.arctan2(d[1], d[0]) - np.pi / 2, w]
+        if len(rand) < cfg.n_random:
+            rand.append(g_ij)
+        u = d / w
+        if len(anti) < cfg.n_random and -u @ normal[i] >= cos_cone and u @ normal[j] >= cos_cone:
+            anti.append(g_ij)
+    kinds += [("random", -1)] * len(rand) + [("random_antipodal", -1)] * len(anti)
+    scores += [np.nan] * (len(rand) + len(anti))
+    rand = rand + anti
     # centroid grasp across the minor axis of the silhouette
     m = np.asarray(g.centroid)
     cov = np.cov((sil - m).T)
@@ -106,7 +121,7 @@ def _candidates(cfg: Config, obj, rng: np.random.Generator):
     cen = np.r_[m, np.arctan2(minor[1], minor[0]) - np.pi / 2, width]
     kinds.append(("centroid", -1))
     scores.append(np.nan)
-    cands = np.concatenate([ranked, np.array(rand), cen[None]])
+    cands = np.concatenate([ranked, np.array(rand).reshape(-1, 4), cen[None]])
     return pose, cands, kinds, np.array(scores)
 
 
@@ -188,6 +203,7 @@ def _rows(records):
         ("top-5 grasps", lambda r: r["kind"] == "ranked" and r["rank"] < 5),
         ("all valid ranked grasps", lambda r: r["kind"] == "ranked"),
         ("random contour pairs", lambda r: r["kind"] == "random"),
+        ("random antipodal pairs (friction cones only)", lambda r: r["kind"] == "random_antipodal"),
         ("centroid grasp across the minor axis", lambda r: r["kind"] == "centroid"),
     ):
         rate, n = _rate(records, pred)
