@@ -1,0 +1,58 @@
+"""lfd-grasp and grasp-quality: the interval arithmetic, config validation, and (slow: MJX
+compiles) tiny end-to-end runs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxgrasp import config as config_lib
+from jaxgrasp.experiments import CONFIG_DIR, grasp_quality, lfd_grasp
+
+
+def test_wilson_interval_closed_forms():
+    z = 1.96
+    lo, hi = lfd_grasp.wilson_interval(25, 25)
+    assert hi == pytest.approx(1.0) and lo == pytest.approx(25 / (25 + z * z))
+    lo, hi = lfd_grasp.wilson_interval(0, 25)
+    assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(z * z / (25 + z * z))
+    lo, hi = lfd_grasp.wilson_interval(500, 1000)
+    assert (lo + hi) / 2 == pytest.approx(0.5) and hi - lo == pytest.approx(0.062, abs=1e-3)
+    with pytest.raises(ValueError, match="n must be"):
+        lfd_grasp.wilson_interval(0, 0)
+
+
+def test_configs_validate():
+    with pytest.raises(ValueError, match="attempts"):
+        config_lib.load(CONFIG_DIR / "lfd_grasp.yaml", lfd_grasp.Config, ["attempts=[0]"])
+    with pytest.raises(ValueError, match="objects"):
+        config_lib.load(CONFIG_DIR / "grasp_quality.yaml", grasp_quality.Config, ["objects=[]"])
+
+
+@pytest.mark.slow
+def test_lfd_grasp_tiny(tmp_path):
+    cfg = config_lib.load(
+        CONFIG_DIR / "lfd_grasp.yaml",
+        lfd_grasp.Config,
+        [
+            "attempts=[4]",
+            "chunk=4",
+            "objects=[{name: square, shape: box, size: [0.03, 0.03, 0.015]}]",
+        ],
+    )
+    lfd_grasp.run(cfg, tmp_path, progress=False)
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["per_object"]["square"]["4"]["rate"] >= 0.75
+    assert (tmp_path / "grasp_success.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_grasp_quality_tiny(tmp_path):
+    cfg = config_lib.load(
+        CONFIG_DIR / "grasp_quality.yaml",
+        grasp_quality.Config,
+        ["attempts=1", "objects=[{name: rectangle, shape: box, size: [0.05, 0.02, 0.015]}]"],
+    )
+    grasp_quality.run(cfg, tmp_path, progress=False)
+    rows = {r["metric"]: r for r in json.loads((tmp_path / "results.json").read_text())["rows"]}
+    assert np.isfinite(rows["success: top-1 grasp (n = 1)"]["ours"])
