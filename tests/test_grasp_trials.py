@@ -55,6 +55,9 @@ def test_footprints_and_bad_input():
         G.TrialObject("box", (0.04, 0.02, 0.01)),
         G.TrialObject("cylinder", (0.03, 0.02)),
         G.TrialObject("prism", (0.04, 0.02), sides=6),
+        G.TrialObject(
+            "prism", (0.04, 0.02), vertices=((0, 0), (0.05, -0.01), (0.06, 0.03), (0.01, 0.04))
+        ),
     ):
         fp = obj.footprint()
         assert fp.shape[1] == 2 and len(fp) >= 48
@@ -64,6 +67,11 @@ def test_footprints_and_bad_input():
 
     with pytest.raises(ValueError, match="shape"):
         G.TrialObject("torus", (0.1,))
+    with pytest.raises(ValueError, match="convex"):
+        G.TrialObject("prism", (0.04, 0.02), vertices=((0, 0), (0.05, 0.05), (0.05, 0), (0, 0.05)))
+    # an irregular prism compiles into an MJCF mesh
+    irregular = G.TrialObject("prism", (0.04, 0.02), vertices=((0, 0), (0.05, -0.01), (0.03, 0.04)))
+    assert mujoco.MjModel.from_xml_string(G.trial_mjcf(irregular)).nmesh == 1
     trials = G.GraspTrials.__new__(G.GraspTrials)
     with pytest.raises(ValueError, match="object_pose"):
         G.GraspTrials.run(trials, np.zeros((2, 2)), np.zeros((2, 4)))

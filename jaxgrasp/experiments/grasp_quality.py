@@ -30,6 +30,7 @@ class QualityObject:
     size: list[float]
     sides: int = 3
     mass: float = 0.1
+    vertices: list | None = None  # an irregular convex prism: (M, 2) points, counter-clockwise
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,7 +142,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     records = []
     bar = tqdm(total=len(cfg.objects) * cfg.attempts, desc="grasp-quality", disable=not progress)
     for k, o in enumerate(cfg.objects):
-        obj = G.TrialObject(o.shape, tuple(o.size), mass=o.mass, sides=o.sides)
+        obj = G.TrialObject(
+            o.shape,
+            tuple(o.size),
+            mass=o.mass,
+            sides=o.sides,
+            vertices=None if o.vertices is None else tuple(map(tuple, o.vertices)),
+        )
         trials = G.GraspTrials(obj, gripper=gripper, friction=cfg.friction)
         rng = np.random.default_rng([cfg.seeds[0], k])
         for a in range(cfg.attempts):

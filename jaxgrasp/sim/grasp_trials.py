@@ -28,12 +28,15 @@ OBJECT_SHAPES = ("box", "cylinder", "sphere", "prism")
 @dataclasses.dataclass(frozen=True)
 class TrialObject:
     """The object of a trial scene. size: box half extents (x, y, z); cylinder (radius, half
-    height); sphere (radius,); prism (circumradius, half height) of a regular ``sides``-gon."""
+    height); sphere (radius,); prism (circumradius, half height) of a regular ``sides``-gon, or
+    of the convex polygon ``vertices`` ((M, 2) in the object frame [m]; an irregular prism, whose
+    circumradius is then ignored)."""
 
     shape: str
     size: tuple
     mass: float = 0.1
     sides: int = 3
+    vertices: tuple | None = None
 
     def __post_init__(self):
         if self.shape not in OBJECT_SHAPES:
@@ -43,6 +46,14 @@ class TrialObject:
             raise ValueError(
                 f"size of a {self.shape} must be {want} positive numbers, got {self.size}"
             )
+        if self.vertices is not None:
+            v = np.asarray(self.vertices, float)
+            if self.shape != "prism" or v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+                raise ValueError("vertices must be (M >= 3, 2) points, and only for a prism")
+            e = np.roll(v, -1, 0) - v
+            nxt = np.roll(e, -1, 0)
+            if not np.all(e[:, 0] * nxt[:, 1] - e[:, 1] * nxt[:, 0] > 0):
+                raise ValueError("vertices must be a convex polygon in counter-clockwise order")
 
     @property
     def half_height(self) -> float:
@@ -64,14 +75,18 @@ class TrialObject:
         if self.shape in ("cylinder", "sphere"):
             t = np.linspace(0, 2 * np.pi, n, endpoint=False)
             return self.size[0] * np.c_[np.cos(t), np.sin(t)]
-        ring = _ring(self.size[0], self.sides)
-        per = n // self.sides
+        ring = self.polygon()
+        m = len(ring)
+        per = max(n // m, 4)
         return np.concatenate(
-            [
-                np.linspace(ring[i], ring[(i + 1) % self.sides], per, endpoint=False)
-                for i in range(self.sides)
-            ]
+            [np.linspace(ring[k], ring[(k + 1) % m], per, endpoint=False) for k in range(m)]
         )
+
+    def polygon(self) -> np.ndarray:
+        """(M, 2) vertices of a prism's cross-section (counter-clockwise) [m]."""
+        if self.vertices is not None:
+            return np.asarray(self.vertices, float)
+        return _ring(self.size[0], self.sides)
 
 
 def _ring(r: float, sides: int) -> np.ndarray:
@@ -110,8 +125,8 @@ def trial_mjcf(
         geom = f'type="sphere" size="{_fmt(obj.size)}"'
         asset = ""
     else:
-        sides = 12 if obj.shape == "cylinder" else obj.sides
-        ring = _ring(obj.size[0], sides)
+        ring = _ring(obj.size[0], 12) if obj.shape == "cylinder" else obj.polygon()
+        sides = len(ring)
         hh = obj.size[1]
         verts = np.concatenate(
             [np.c_[ring, -hh * np.ones(sides)], np.c_[ring, hh * np.ones(sides)]]
