@@ -93,7 +93,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     if args.list or args.name is None:
         for name, (_, cfg_file, what) in REPRODUCTIONS.items():
-            print(f"{name:12s} {what} (default config configs/{cfg_file})")
+            print(f"{name:26s} {what} (default config configs/{cfg_file})")
         return 0
     if args.name not in REPRODUCTIONS:
         print(
