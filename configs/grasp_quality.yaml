@@ -1,6 +1,6 @@
 # Beyond papers B and C: does the antipodal score predict physical success? Simulated (MJX; see
 # jaxgrasp/experiments/grasp_quality.py). Perception noise and a lower friction than lfd-grasp
-# make failures possible.
+# make failures possible. The irregular prism is a convex pentagon given by its vertices.
 experiment: grasp-quality
 objects:
   - {name: cylinder, shape: cylinder, size: [0.025, 0.04]}
@@ -9,6 +9,7 @@ objects:
   - {name: square, shape: box, size: [0.03, 0.03, 0.015]}
   - {name: triangle, shape: prism, size: [0.035, 0.015], sides: 3}
   - {name: pentagon, shape: prism, size: [0.035, 0.015], sides: 5}
+  - {name: irregular, shape: prism, size: [0.04, 0.015], vertices: [[-0.03, -0.02], [0.025, -0.025], [0.035, 0.015], [-0.005, 0.03], [-0.035, 0.005]]}
 attempts: 20
 top_k: 32
 n_random: 8
