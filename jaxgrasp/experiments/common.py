@@ -101,10 +101,18 @@ def plot_curves(out: Path, curves: dict[str, dict[str, np.ndarray]]) -> list[str
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
         ax.legend()
-        fig.tight_layout()
-        tmp = out / f".tmp-{fname}"
-        fig.savefig(tmp, dpi=120, format="png")
-        plt.close(fig)
-        os.replace(tmp, out / fname)
-        names.append(fname)
+        names.append(save_png(fig, out, fname))
     return names
+
+
+def save_png(fig, out: Path, name: str) -> str:
+    """Write a matplotlib figure as out/name atomically (tight layout, 120 dpi), close it, and
+    return the name (for the document's ``figures``)."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    tmp = out / f".tmp-{name}"
+    fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    os.replace(tmp, out / name)
+    return name

@@ -19,7 +19,6 @@ Orientation: the principal axis of the top face (elongated targets only), in the
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -347,10 +346,4 @@ def _figures(out: Path, records: list[dict]) -> list[str]:
     axes[1].set_xlabel("orientation error [deg]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    name = "localization_errors.png"
-    tmp = out / f".tmp-{name}"
-    fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    os.replace(tmp, out / name)
-    return [name]
+    return [common.save_png(fig, out, "localization_errors.png")]

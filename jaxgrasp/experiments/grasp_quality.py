@@ -13,7 +13,6 @@ of the ranked grasps (PNG).
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -274,10 +273,4 @@ def _figure(out: Path, deciles) -> str:
     ax.set_ylabel("physical success")
     ax.set_ylim(0, 1.05)
     ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    name = "success_by_score_decile.png"
-    tmp = out / f".tmp-{name}"
-    fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    os.replace(tmp, out / name)
-    return name
+    return common.save_png(fig, out, "success_by_score_decile.png")

@@ -14,7 +14,6 @@ Counts: 25 attempts per object as in the paper, and many more with Wilson 95% in
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -226,10 +225,4 @@ def _figure(out: Path, cfg: Config, per_object: dict) -> str:
     ax.set_ylabel("grasp success")
     ax.legend(loc="lower right")
     ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    name = "grasp_success.png"
-    tmp = out / f".tmp-{name}"
-    fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    os.replace(tmp, out / name)
-    return name
+    return common.save_png(fig, out, "grasp_success.png")

@@ -14,7 +14,6 @@ segmentation), and so is the ground truth (the rendered depth over the same mask
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -392,7 +391,7 @@ def _figures(out: Path, cfg: Config, calibrations: dict, records: list[dict]) ->
     ax.set_title("Calibration curves (cf. paper C Fig. 18)")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    names.append(_save(fig, out, "fig18_calibration.png"))
+    names.append(common.save_png(fig, out, "fig18_calibration.png"))
     fig, ax = plt.subplots(figsize=(6, 4))
     for b in cfg.baselines_m:
         rec = [r for r in records if r["baseline_m"] == b]
@@ -403,16 +402,5 @@ def _figures(out: Path, cfg: Config, calibrations: dict, records: list[dict]) ->
     ax.set_ylabel("median depth error over objects [mm]")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    names.append(_save(fig, out, "depth_error.png"))
+    names.append(common.save_png(fig, out, "depth_error.png"))
     return names
-
-
-def _save(fig, out: Path, name: str) -> str:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    tmp = out / f".tmp-{name}"
-    fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    os.replace(tmp, out / name)
-    return name

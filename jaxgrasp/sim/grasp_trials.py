@@ -14,7 +14,6 @@ Units: metres, radians, seconds, kilograms.
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -304,7 +303,7 @@ class GraspTrials:
         return self._run(pose, g)
 
 
-@functools.partial(jax.jit, static_argnames=())
+@jax.jit
 def world_grasp(object_pose, center_obj, angle_obj, width):
     """A grasp found on the object's footprint (its own frame) -> world (x, y, yaw, opening):
     the jaws close along the grasp line, i.e. the gripper's y axis is the line's direction."""
