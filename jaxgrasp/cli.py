@@ -127,6 +127,10 @@ def _bench_grasp(args: argparse.Namespace) -> int:
     kwargs = {}
     if args.quick:
         kwargs.update(n_contours=32, n_points=128, numpy_contours=4, trial_batch=8, repeats=3)
+    if args.trial_batch is not None:
+        if args.trial_batch < 1:
+            raise SystemExit(f"--trial-batch must be >= 1, got {args.trial_batch}")
+        kwargs["trial_batch"] = args.trial_batch
     result = bg.run(**kwargs)
     print(bg.format_table(result))
     bk.write_json_atomic(result, args.out)
@@ -193,6 +197,12 @@ def build_parser() -> argparse.ArgumentParser:
         "grasp", help="antipodal pair evaluations/s (vs NumPy) and MJX grasp trials/s"
     )
     p_gr.add_argument("--quick", action="store_true", help="small sizes (CPU smoke run, ~1 minute)")
+    p_gr.add_argument(
+        "--trial-batch",
+        type=int,
+        default=None,
+        help="MJX environments per rollout (default 4096; --quick 8)",
+    )
     p_gr.add_argument("--out", default="out/bench_grasp.json", help="JSON output path")
     p_gr.set_defaults(func=_bench_grasp)
     return parser

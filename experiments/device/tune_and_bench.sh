@@ -7,7 +7,7 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 out=${OUT:-out}; mkdir -p "$out"
 best=""; best_t=1e9
-for c in "128 4" "256 4" "512 4" "128 2" "64 2"; do
+for c in "128 4" "256 4" "128 2"; do
   set -- $c
   line=$(timeout 60 python3 experiments/device/fk_pallas.py $1 $2 2>&1 | grep -v "warp" \
     | tee -a "$out/fk_pallas_gpu.txt" | grep "fk pallas")

@@ -150,31 +150,19 @@ def localise(cfg: Config, left_rgb, right_rgb, cam, chain, q_left, T_flange_cam:
     cv2.drawContours(region, [contour.reshape(-1, 1, 2)], -1, 255, thickness=-1)
     # search only the disparities of the tray's depth range, on the rows of the target
     ys = np.nonzero(region.any(axis=1))[0]
-    r0, r1 = max(ys[0] - 2 * cfg.block_size, 0), min(ys[-1] + 2 * cfg.block_size + 1, mask.shape[0])
-    fb = cam.fx * cfg.baseline_m
-    d_lo = int(np.floor(fb / (cfg.camera_height_m + 0.02)))
-    d_hi = int(np.ceil(fb / (cfg.camera_height_m - cfg.max_target_height_m)))
-    disp = np.full(mask.shape, np.nan, np.float32)
-    disp[r0:r1], _ = P.block_matching_disparity(
-        left_rgb[r0:r1],
-        right_rgb[r0:r1],
-        max_disparity=min(d_hi, left_rgb.shape[1] - 1),
-        min_disparity=d_lo,
+    z = P.stereo_depth(
+        left_rgb,
+        right_rgb,
+        cam,
+        baseline_m=cfg.baseline_m,
+        z_near_m=cfg.camera_height_m - cfg.max_target_height_m,
+        z_far_m=cfg.camera_height_m + 0.02,
         block_size=cfg.block_size,
         max_mme=cfg.max_mme,
+        rows=(ys[0] - 2 * cfg.block_size, ys[-1] + 2 * cfg.block_size + 1),
     )
-    inner = cv2.erode(region, np.ones((7, 7), np.uint8)) > 0
-    z = P.depth_from_disparity(disp, focal_px=cam.fx, baseline_m=cfg.baseline_m)
-    z_in = z[inner & np.isfinite(z)]
-    if z_in.size < 30:
-        raise ValueError("no valid depth on the target")
-    z_top = float(np.percentile(z_in, 10))  # the nearest surface: the top face
-    top = inner & np.isfinite(z) & (np.abs(z - z_top) < 0.004)
-    if top.sum() < 30:
-        raise ValueError("top face not found")
-    m = P.shape_moments(top.astype(np.uint8) * 255)
-    z_face = float(np.median(z[top]))
-    p_cam = cam.backproject(np.array(m.centroid), np.array(z_face))
+    face = P.top_face(z, region > 0, cam)  # raises ValueError when there is no depth
+    p_cam, top = face.p_cam, face.mask
     p_base = P.camera_to_base(p_cam, chain, q_left, T_flange_cam)  # eq. 24, through jg.fk
     T_base_cam = scene.camera_pose(chain, q_left, T_flange_cam)
     # orientation from the whole silhouette (paper A's ellipse fit): its outline is sharp, the

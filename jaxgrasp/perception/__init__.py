@@ -14,8 +14,10 @@ from jaxgrasp.perception.camera import (
     fov_from_dfov,
     homography,
 )
+from jaxgrasp.perception.detect import ColourDetector, Detection, Detector
 from jaxgrasp.perception.enhance import clahe
 from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
+from jaxgrasp.perception.localize import TopFace, stereo_depth, top_face
 from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
 from jaxgrasp.perception.stereo import (
     block_matching_disparity,
@@ -26,6 +28,12 @@ from jaxgrasp.perception.stereo import (
 )
 
 __all__ = [
+    "ColourDetector",
+    "Detection",
+    "Detector",
+    "TopFace",
+    "stereo_depth",
+    "top_face",
     "DepthCalibration",
     "hand_eye",
     "target_pose_pnp",

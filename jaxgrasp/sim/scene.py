@@ -260,11 +260,12 @@ def _default_camera() -> jg.perception.PinholeCamera:
 @dataclasses.dataclass
 class Frame:
     """One rendered view: rgb (H, W, 3) uint8, depth (H, W) float32 [m] along the optical axis,
-    segmentation (H, W) int32 geom id (-1 where no geom)."""
+    segmentation (H, W) int32 geom id (-1 where no geom); depth and segmentation are None when
+    not rendered."""
 
     rgb: np.ndarray
-    depth: np.ndarray
-    segmentation: np.ndarray
+    depth: np.ndarray | None
+    segmentation: np.ndarray | None
 
 
 def egl_available() -> tuple[bool, str]:
@@ -307,13 +308,16 @@ class EyeInHandCamera:
         self.data.qpos[: self.n_joints] = q
         mujoco.mj_forward(self.model, self.data)
 
-    def render(self, q: np.ndarray | None = None) -> Frame:
-        """RGB, depth [m] and geom-id segmentation at q (or at the current state)."""
+    def render(self, q: np.ndarray | None = None, *, rgb_only: bool = False) -> Frame:
+        """RGB, depth [m] and geom-id segmentation at q (or at the current state); ``rgb_only``
+        skips the depth and segmentation passes (what a real camera gives, a third the cost)."""
         if q is not None:
             self.set_q(q)
         r = self._renderer
         r.update_scene(self.data, self._cam_id)
         rgb = r.render().copy()
+        if rgb_only:
+            return Frame(rgb, None, None)
         r.enable_depth_rendering()
         r.update_scene(self.data, self._cam_id)
         depth = r.render().astype(np.float32)

@@ -1,0 +1,519 @@
+"""A cluttered tray for paper A's pick-and-place cell: the arm's eye-in-hand camera, up to ten
+object classes dropped into a tray (touching, overlapping, leaning), a parallel-jaw gripper and
+a bin, simulated by MuJoCo.
+
+Paper A's ten targets as compounds of primitives (what each is in simulation):
+
+======================  =====================================================================
+attractor               upright cylinder, r 18 mm, 60 mm tall (paper A: "cylindrical shape")
+beam                    box 120 x 24 x 24 mm
+bottle                  lying cylinder r 22 mm, 120 mm long, with a neck r 10 mm, 30 mm long
+correction_pen          square-section box 100 x 18 x 18 mm
+pliers                  two 100 x 12 x 10 mm handles in a narrow V
+ring                    twelve capsules (tube r 6 mm) on a 28 mm circle, lying flat
+scissors                two 110 x 10 x 8 mm blades crossed at 30 deg
+sponge                  box 90 x 60 x 36 mm, 20 g
+screwdriver             capsule handle r 13 mm + capsule shaft r 4 mm, 190 mm in all
+wrench                  flat bar 140 x 18 x 8 mm with a 30 x 32 mm head
+======================  =====================================================================
+
+Each class has its own saturated colour (hues 36 deg apart) over a random-dot texture, so that
+a classical colour detector can identify it and stereo block matching has texture to match.
+
+The gripper is paper B/D's parallel jaw of ``grasp_trials`` (paper A's three-finger hand has no
+public model): free-floating, position-controlled along world x, y, z and yaw, two sliding
+fingers. The arm (``jg.robots``) carries the camera: its views are reached by ``jg.ik``, and
+every gripper waypoint is checked for reachability by ``jg.ik`` on the arm's TCP, but the arm's
+links do not collide (the physics moves the gripper alone, as ``grasp_trials`` does).
+
+Units: metres, radians, seconds, kilograms; world frame = the robot's base frame.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import dataclasses
+
+import mujoco
+import numpy as np
+
+import jaxgrasp as jg
+from jaxgrasp.kinematics.chain import DHChain
+from jaxgrasp.sim import scene as scene_lib
+from jaxgrasp.sim.grasp_trials import Gripper
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One primitive of an object: shape "box" (half extents), "cylinder" (radius, half
+    length) or "capsule" (radius, half length), its centre [m] and orientation (yaw about z,
+    then pitch about y) [rad] in the object frame. Cylinders and capsules run along their own z
+    axis; pitch = pi/2 lays them along x."""
+
+    shape: str
+    size: tuple
+    pos: tuple = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+    pitch: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectClass:
+    """An object class: its parts (object frame: origin at the centre of the footprint, z up,
+    resting on the plane z = -half_height), colour hue [deg], mass [kg]."""
+
+    name: str
+    parts: tuple
+    half_height: float
+    hue_deg: float
+    mass: float = 0.08
+
+    @property
+    def rgba(self) -> tuple:
+        r, g, b = colorsys.hsv_to_rgb(self.hue_deg / 360.0, 0.9, 0.85)
+        return (r, g, b, 1.0)
+
+
+def _ring_parts(radius: float, tube: float, n: int = 12) -> tuple:
+    half = radius * np.sin(np.pi / n)
+    return tuple(
+        Part(
+            "capsule",
+            (tube, half),
+            (radius * np.cos(a), radius * np.sin(a), 0.0),
+            yaw=float(a),
+            pitch=np.pi / 2,
+        )
+        for a in (2 * np.pi * (k + 0.5) / n + np.pi / 2 for k in range(n))
+    )
+
+
+_H = np.pi / 2
+CLASSES: dict[str, ObjectClass] = {
+    c.name: c
+    for c in (
+        ObjectClass("attractor", (Part("cylinder", (0.018, 0.03)),), 0.03, 0.0),
+        ObjectClass("beam", (Part("box", (0.06, 0.012, 0.012)),), 0.012, 36.0),
+        ObjectClass(
+            "bottle",
+            (
+                Part("cylinder", (0.022, 0.06), (-0.015, 0, 0), pitch=_H),
+                Part("cylinder", (0.010, 0.015), (0.06, 0, -0.012), pitch=_H),
+            ),
+            0.022,
+            72.0,
+            mass=0.06,
+        ),
+        ObjectClass("correction_pen", (Part("box", (0.05, 0.009, 0.009)),), 0.009, 108.0, 0.03),
+        ObjectClass(
+            "pliers",
+            (
+                Part("box", (0.05, 0.006, 0.005), (0, 0.009, 0), yaw=-0.12),
+                Part("box", (0.05, 0.006, 0.005), (0, -0.009, 0), yaw=0.12),
+            ),
+            0.005,
+            144.0,
+        ),
+        ObjectClass("ring", _ring_parts(0.028, 0.006), 0.006, 180.0, mass=0.03),
+        ObjectClass(
+            "scissors",
+            (
+                Part("box", (0.055, 0.005, 0.004), yaw=0.26),
+                Part("box", (0.055, 0.005, 0.004), yaw=-0.26),
+            ),
+            0.004,
+            216.0,
+            mass=0.04,
+        ),
+        ObjectClass("sponge", (Part("box", (0.045, 0.03, 0.018)),), 0.018, 252.0, mass=0.02),
+        ObjectClass(
+            "screwdriver",
+            (
+                Part("capsule", (0.013, 0.035), (-0.035, 0, 0), pitch=_H),
+                Part("capsule", (0.004, 0.045), (0.05, 0, -0.009), pitch=_H),
+            ),
+            0.013,
+            288.0,
+            mass=0.05,
+        ),
+        ObjectClass(
+            "wrench",
+            (
+                Part("box", (0.07, 0.009, 0.004), (-0.01, 0, 0)),
+                Part("box", (0.015, 0.016, 0.004), (0.07, 0, 0)),
+            ),
+            0.004,
+            324.0,
+            mass=0.06,
+        ),
+    )
+}
+CLASS_NAMES = tuple(CLASSES)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellConfig:
+    """Geometry of the cell [m]: tray centre and inner half extents, wall height, the bin's
+    centre and half extents, the gripper's parking pose (out of the camera's view), physics
+    timestep [s], friction of objects and pads."""
+
+    tray_center: tuple = (0.38, 0.0)
+    tray_half: tuple = (0.12, 0.14)
+    tray_wall: float = 0.03
+    bin_center: tuple = (0.15, 0.38)
+    bin_half: tuple = (0.09, 0.09)
+    bin_wall: float = 0.06
+    park: tuple = (0.15, 0.38, 0.45)
+    timestep: float = 0.002
+    friction: float = 0.9
+    camera_dfov_deg: float = 78.0  # paper A's C920
+    camera_flange_offset: float = 0.05
+
+
+def _fmt(v) -> str:
+    return " ".join(repr(float(x)) for x in np.atleast_1d(v))
+
+
+def _part_quat(p: Part) -> np.ndarray:
+    qz = np.array([np.cos(p.yaw / 2), 0, 0, np.sin(p.yaw / 2)])
+    qy = np.array([np.cos(p.pitch / 2), 0, np.sin(p.pitch / 2), 0])
+    w1, x1, y1, z1 = qz
+    w2, x2, y2, z2 = qy
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+def _object_body(idx: int, cls: ObjectClass) -> tuple[list[str], str]:
+    name = f"obj{idx}"
+    assets = scene_lib._material(name, "matte", cls.rgba, idx)
+    geoms = []
+    for k, p in enumerate(cls.parts):
+        geoms.append(
+            f'<geom name="{name}_g{k}" type="{p.shape}" size="{_fmt(p.size)}" pos="{_fmt(p.pos)}" '
+            f'quat="{_fmt(_part_quat(p))}" material="{name}_mat" '
+            f'mass="{cls.mass / len(cls.parts)!r}"/>'
+        )
+    body = (
+        f'<body name="{name}" pos="0 0 -1"><freejoint name="{name}_free"/>'
+        + "".join(geoms)
+        + "</body>"
+    )
+    return assets, body
+
+
+def cell_mjcf(
+    chain: DHChain,
+    classes: list[str],
+    cfg: CellConfig = CellConfig(),
+    gripper: Gripper = Gripper(),  # noqa: B008
+) -> str:
+    """MJCF of the cell with one free body per entry of ``classes`` (bodies obj0, obj1, ...)."""
+    unknown = [c for c in classes if c not in CLASSES]
+    if unknown:
+        raise ValueError(f"unknown object classes {unknown}; valid: {list(CLASS_NAMES)}")
+    cam = jg.perception.PinholeCamera.from_dfov(640, 480, cfg.camera_dfov_deg)
+    T_fc = np.eye(4)
+    T_fc[2, 3] = cfg.camera_flange_offset
+    tx, ty = cfg.tray_half
+    table = scene_lib.Table(
+        center=tuple(cfg.tray_center),
+        half_extents=(0.4, 0.6),
+        height=0.0,
+        tray=(tx, ty, cfg.tray_wall),
+    )
+    xml = scene_lib.build_scene(
+        chain, [], camera=cam, T_flange_cam=T_fc, table=table, timestep=cfg.timestep
+    )
+    # the arm is a kinematic camera carrier here: its links never collide
+    xml = xml.replace(
+        '<default class="robot"><geom ',
+        '<default class="robot"><geom contype="0" conaffinity="0" ',
+        1,
+    )
+    assets, bodies = [], []
+    for i, c in enumerate(classes):
+        a, b = _object_body(i, CLASSES[c])
+        assets += a
+        bodies.append(b)
+    bx, by = cfg.bin_center
+    hx, hy = cfg.bin_half
+    w, h = 0.005, cfg.bin_wall
+    assets.append('<material name="bin_mat" rgba="0.1 0.1 0.1 1"/>')
+    for k, (dx, dy, sx, sy) in enumerate(
+        [(hx, 0, w, hy), (-hx, 0, w, hy), (0, hy, hx, w), (0, -hy, hx, w)]
+    ):
+        bodies.append(
+            f'<geom name="bin_wall{k}" type="box" size="{_fmt([sx, sy, h / 2])}" '
+            f'pos="{_fmt([bx + dx, by + dy, h / 2])}" material="bin_mat"/>'
+        )
+    g = gripper
+    px, py, pz = g.pad_half
+    open_y = 0.5 * g.max_opening + py
+    stroke = 0.5 * g.max_opening
+    f = cfg.friction
+    fj = 'damping="5" armature="0.2"'
+    pad = f'mass="0.02" friction="{g.friction!r} 0.01 0.001" rgba="0.5 0.5 0.55 1"'
+    bodies.append(
+        f"""<body name="gripper" pos="0 0 0" gravcomp="1">
+      <joint name="gx" type="slide" axis="1 0 0" damping="60" armature="0.5"/>
+      <joint name="gy" type="slide" axis="0 1 0" damping="60" armature="0.5"/>
+      <joint name="gz" type="slide" axis="0 0 1" damping="60" armature="0.5"/>
+      <joint name="gyaw" type="hinge" axis="0 0 1" damping="5" armature="0.05"/>
+      <geom name="palm" type="box" size="{_fmt([px, open_y + py, 0.008])}" pos="0 0 {pz + 0.008!r}"
+            mass="0.3" rgba="0.3 0.3 0.32 1"/>
+      <body name="finger_l" pos="0 {open_y!r} 0" gravcomp="1">
+        <joint name="fl" type="slide" axis="0 -1 0" range="0 {stroke!r}" {fj}/>
+        <geom name="pad_l" type="box" size="{_fmt(g.pad_half)}" {pad}/>
+      </body>
+      <body name="finger_r" pos="0 {-open_y!r} 0" gravcomp="1">
+        <joint name="fr" type="slide" axis="0 1 0" range="0 {stroke!r}" {fj}/>
+        <geom name="pad_r" type="box" size="{_fmt(g.pad_half)}" {pad}/>
+      </body>
+    </body>"""
+    )
+    f_max = stroke + 0.02
+    actuators = f"""  <actuator>
+    <position name="ax" joint="gx" kp="3000"/>
+    <position name="ay" joint="gy" kp="3000"/>
+    <position name="az" joint="gz" kp="3000"/>
+    <position name="ayaw" joint="gyaw" kp="200"/>
+    <position name="afl" joint="fl" kp="{g.finger_kp!r}" ctrlrange="0 {f_max!r}"/>
+    <position name="afr" joint="fr" kp="{g.finger_kp!r}" ctrlrange="0 {f_max!r}"/>
+  </actuator>
+"""
+    xml = xml.replace("  </asset>\n", "    " + "\n    ".join(assets) + "\n  </asset>\n", 1)
+    xml = xml.replace("  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1)
+    xml = xml.replace(
+        '<default><default class="robot">',
+        f'<default><geom friction="{f!r} 0.01 0.001"/><default class="robot">',
+        1,
+    )
+    return xml.replace("</mujoco>", actuators + "</mujoco>")
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """A straight move of the gripper's position targets to ``target`` = (x, y, z, yaw,
+    finger) [m, m, m, rad, m] over ``duration`` [s]; finger is each finger's travel from open
+    (0) towards closed; beyond the contact it sets the squeeze."""
+
+    target: tuple
+    duration: float
+
+
+@dataclasses.dataclass
+class Execution:
+    """What the robot senses during a trajectory (no ground truth): the finger opening [m] at
+    the end of each segment (proprioception), and the gripper's final joint positions."""
+
+    opening_m: np.ndarray  # (n_segments,)
+    gripper_q: np.ndarray  # (6,)
+
+
+class ClutterCell:
+    """The simulated cell: one MuJoCo model holding every object class once; an episode
+    drops a subset into the tray, the rest waits out of view.
+
+    Args:
+      chain: the arm carrying the camera (default paper A's MELFA RV-3SD).
+      cfg: the cell's geometry; gripper: the parallel jaw.
+    """
+
+    def __init__(
+        self,
+        chain: DHChain | None = None,
+        cfg: CellConfig = CellConfig(),
+        gripper: Gripper = Gripper(),  # noqa: B008
+    ):
+        self.chain = chain if chain is not None else jg.robots.load("melfa_rv3sd")
+        self.cfg, self.gripper = cfg, gripper
+        self.classes = list(CLASS_NAMES)
+        self.model = mujoco.MjModel.from_xml_string(
+            cell_mjcf(self.chain, self.classes, cfg, gripper)
+        )
+        self.camera_model = jg.perception.PinholeCamera.from_dfov(640, 480, cfg.camera_dfov_deg)
+        self.T_flange_cam = np.eye(4)
+        self.T_flange_cam[2, 3] = cfg.camera_flange_offset
+        self._camera = None  # the renderer's GL context is made on first use
+        self.data = mujoco.MjData(self.model)
+        self.n_arm = self.chain.n_joints
+        self._obj_qadr = np.array(
+            [
+                self.model.jnt_qposadr[self.model.body_jntadr[self._body(f"obj{i}")]]
+                for i in range(len(self.classes))
+            ]
+        )
+        self._g_qadr = self.model.jnt_qposadr[
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "gx")
+        ]
+        self._g_dadr = self.model.jnt_dofadr[
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "gx")
+        ]
+        self.active: list[int] = []  # object indices in the tray this episode
+        self._park_gripper()
+
+    # --- state -------------------------------------------------------------------------------
+    def _body(self, name: str) -> int:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    def object_pose(self, i: int) -> np.ndarray:
+        """(7,) position [m] and quaternion (w, x, y, z) of object i (ground truth)."""
+        a = self._obj_qadr[i]
+        return self.data.qpos[a : a + 7].copy()
+
+    def class_index(self, name: str) -> int:
+        return self.classes.index(name)
+
+    def in_bin(self, i: int) -> bool:
+        """Whether object i lies inside the bin (ground truth)."""
+        p = self.object_pose(i)[:3]
+        (bx, by), (hx, hy) = self.cfg.bin_center, self.cfg.bin_half
+        return bool(abs(p[0] - bx) < hx and abs(p[1] - by) < hy and p[2] < self.cfg.bin_wall)
+
+    def in_tray(self, i: int) -> bool:
+        p = self.object_pose(i)[:3]
+        (cx, cy), (hx, hy) = self.cfg.tray_center, self.cfg.tray_half
+        return bool(abs(p[0] - cx) < hx + 0.01 and abs(p[1] - cy) < hy + 0.01 and p[2] < 0.2)
+
+    def _set_gripper(self, target) -> None:
+        x, y, z, yaw, f = target
+        a, d = self._g_qadr, self._g_dadr
+        self.data.qpos[a : a + 6] = [x, y, z, yaw, f, f]
+        self.data.qvel[d : d + 6] = 0.0
+        self.data.ctrl[:6] = [x, y, z, yaw, f, f]
+
+    def _park_gripper(self) -> None:
+        px, py, pz = self.cfg.park
+        self._set_gripper((px, py, pz, 0.0, 0.0))
+        mujoco.mj_forward(self.model, self.data)
+
+    # --- episodes ----------------------------------------------------------------------------
+    def reset(
+        self,
+        rng: np.random.Generator,
+        n_objects: int = 6,
+        *,
+        target: str | None = None,
+        cluster_radius: float = 0.07,
+        settle_s: float = 1.5,
+    ) -> int:
+        """Drop ``n_objects`` classes (the target first: ``target`` or a random class) into the
+        tray and let them settle. The others land within ``cluster_radius`` of the target with
+        probability 0.7 (clutter around it: touching, overlapping, leaning), else anywhere in the
+        tray. Returns the target's object index."""
+        if not 1 <= n_objects <= len(self.classes):
+            raise ValueError(f"n_objects must be in 1..{len(self.classes)}, got {n_objects}")
+        if target is not None and target not in CLASSES:
+            raise ValueError(f"target must be one of {list(CLASS_NAMES)}, got {target!r}")
+        mujoco.mj_resetData(self.model, self.data)
+        others = [c for c in self.classes if c != target]
+        first = target if target is not None else others.pop(rng.integers(len(others)))
+        chosen = [first] + list(rng.choice(others, n_objects - 1, replace=False))
+        self.active = [self.class_index(c) for c in chosen]
+        # everything waits out of view behind the robot
+        for i in range(len(self.classes)):
+            a = self._obj_qadr[i]
+            self.data.qpos[a : a + 7] = [
+                -1.5 - 0.3 * (i % 5),
+                -0.6 + 0.4 * (i // 5),
+                0.1,
+                1,
+                0,
+                0,
+                0,
+            ]
+        (cx, cy), (hx, hy) = self.cfg.tray_center, self.cfg.tray_half
+        margin = 0.05
+        t_xy = np.array([cx, cy]) + rng.uniform(-1, 1, 2) * (np.array([hx, hy]) - margin - 0.02)
+        for k, i in enumerate(self.active):
+            cls = CLASSES[self.classes[i]]
+            if k == 0:
+                xy = t_xy
+            elif rng.random() < 0.7:
+                r, a = rng.uniform(0.035, cluster_radius), rng.uniform(0, 2 * np.pi)
+                xy = t_xy + r * np.array([np.cos(a), np.sin(a)])
+            else:
+                xy = np.array([cx, cy]) + rng.uniform(-1, 1, 2) * (np.array([hx, hy]) - margin)
+            lo = [cx - hx + margin, cy - hy + margin]
+            xy = np.clip(xy, lo, [cx + hx - margin, cy + hy - margin])
+            yaw = rng.uniform(-np.pi, np.pi)
+            tilt = rng.normal(0, 0.15)  # a little roll, so that some objects lean when they land
+            quat = np.array(
+                [
+                    np.cos(yaw / 2) * np.cos(tilt / 2),
+                    np.cos(yaw / 2) * np.sin(tilt / 2),
+                    0.0,
+                    np.sin(yaw / 2) * np.cos(tilt / 2),
+                ]
+            )
+            # staggered drops: later objects land on earlier ones (overlap, leaning)
+            z = cls.half_height + 0.004 + 0.03 * k
+            a = self._obj_qadr[i]
+            self.data.qpos[a : a + 7] = [xy[0], xy[1], z, *quat]
+        self._park_gripper()
+        self.step(settle_s)
+        return self.active[0]
+
+    def step(self, seconds: float) -> None:
+        """Advance the physics with the current controls."""
+        n = int(round(seconds / self.model.opt.timestep))
+        mujoco.mj_step(self.model, self.data, nstep=max(n, 1))
+
+    def opening(self) -> float:
+        """Finger opening [m] (from the finger joints: what the gripper's encoders read)."""
+        a = self._g_qadr
+        return float(self.gripper.max_opening - self.data.qpos[a + 4] - self.data.qpos[a + 5])
+
+    def execute(self, start: tuple, segments: list[Segment]) -> Execution:
+        """Put the gripper at ``start`` (x, y, z, yaw, finger), free of contact above the tray,
+        run the segments under position control (targets interpolated linearly) and park it.
+        Returns the finger opening at the end of each segment."""
+        self._set_gripper(start)
+        mujoco.mj_forward(self.model, self.data)
+        dt = self.model.opt.timestep
+        prev = np.asarray(start, float)
+        openings = []
+        for seg in segments:
+            tgt = np.asarray(seg.target, float)
+            n = max(int(round(seg.duration / dt)), 1)
+            for k in range(1, n + 1):
+                c = prev + (tgt - prev) * (k / n)
+                self.data.ctrl[:6] = [c[0], c[1], c[2], c[3], c[4], c[4]]
+                mujoco.mj_step(self.model, self.data)
+            prev = tgt
+            openings.append(self.opening())
+        a = self._g_qadr
+        gq = self.data.qpos[a : a + 6].copy()
+        if not np.all(np.isfinite(self.data.qpos)):
+            raise FloatingPointError("the simulation diverged (non-finite state)")
+        self._park_gripper()
+        self.step(0.3)  # whatever was released settles
+        return Execution(np.array(openings), gq)
+
+    # --- the camera --------------------------------------------------------------------------
+    def render(self, q_arm: np.ndarray, *, rgb_only: bool = False) -> scene_lib.Frame:
+        """The eye-in-hand view with the arm at q_arm (the physics state is left as it is)."""
+        if self._camera is None:
+            self._camera = scene_lib.EyeInHandCamera(self.model, self.camera_model)
+        cam = self._camera
+        cam.data.qpos[:] = self.data.qpos
+        return cam.render(q_arm, rgb_only=rgb_only)
+
+    def view_pair_q(self, xy, height_m: float, baseline_m: float = 0.1, *, key_seed: int = 0):
+        """(q_left, q_right) of paper A's stereo-like pair centred above (x, y) at ``height_m``
+        above the tray, looking down (image x along the world's -y axis)."""
+        T = scene_lib.look_down_pose(xy, height_m)
+        return scene_lib.stereo_pair_q(
+            self.chain, self.T_flange_cam, T, baseline_m, key_seed=key_seed
+        )
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None

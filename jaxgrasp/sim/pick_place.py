@@ -1,0 +1,397 @@
+"""Paper A's pick-and-place cell as an action-learning ``World``: perceive (render the
+stereo-like pair, detect, localise), plan (grasp, kNN clutter analysis, the eight indicators),
+act in MuJoCo (push, grasp, lift, place into the bin) and observe (re-detect, read the fingers).
+
+Perception sees only rendered RGB images and the gripper's finger encoders; ground truth (the
+object poses) is used only to score the episode (``target_in_bin``).
+
+The plan of paper A (used without action learning, and on first attempts): the target's bounding
+box centre (eqs. 25-27) at the stereo depth of its top face (eqs. 1-6, 9-12), the jaws across
+the ellipse axis of eq. 17 snapped to its orientation class (horizontal / vertical / diagonals).
+Corrections that action learning applies after a failure of that cause (or of that cause on the
+same class in an earlier episode):
+
+* position: localise from a close stereo pair centred above the target, at the moment centroid
+  of its top face instead of the box centre;
+* orientation: the best antipodal grasp of the target's contour (``jg.grasp``; centre and angle)
+  instead of the snapped ellipse axis;
+* obstacle: a wider clearance in the kNN test, so that near neighbours are pushed too;
+* slip: grasp lower and move slower.
+
+Units: metres, radians, seconds; the world frame is the arm's base frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxgrasp as jg
+from jaxgrasp.learning import action_learning as al
+from jaxgrasp.sim import clutter
+from jaxgrasp.sim import scene as scene_lib
+
+P = jg.perception
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldConfig:
+    """Perception and planning settings (metres, radians, seconds)."""
+
+    view_height_m: float = 0.33  # tray view: camera height above the tray bottom
+    close_height_m: float = 0.24  # close view above the target (position correction)
+    baseline_m: float = 0.1  # paper A's stereo-like shift
+    block_size: int = 11
+    max_mme: float = 0.15
+    max_object_height_m: float = 0.1
+    knn_k: int = 5  # paper A: the target and four neighbours
+    obstacle_margin_m: float = 0.0
+    obstacle_margin_corrected_m: float = 0.015
+    grasp_clearance_m: float = 0.024  # added to the object's width across the jaws
+    grasp_depth_m: float = 0.012  # pads' centre below the target's top face
+    grasp_depth_slip_m: float = 0.024
+    mu: float = 0.6  # friction for the antipodal scorer
+    approach_z_m: float = 0.16
+    lift_z_m: float = 0.18
+    consistency_px: float = 6.0  # stereo consistency scale of the localisation indicator
+    round_eccentricity: float = 0.6  # below: orientation does not matter
+    gripper_length_m: float = 0.14  # flange to the pads' centre
+
+
+def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
+    v = R_base_cam @ np.array([np.cos(theta_img), np.sin(theta_img), 0.0])
+    return float(np.arctan2(v[1], v[0]))
+
+
+def _snap(theta: float) -> float:
+    """Paper A eq. 17's four classes: the angle of the class centre (0, +-45, 90 deg)."""
+    return float(np.deg2rad(45.0 * np.round(np.rad2deg(theta) / 45.0)))
+
+
+def _ray_plane(uv, T_base_cam: np.ndarray, cam, z_plane: float) -> np.ndarray:
+    """Base-frame point where the pixel ray meets the horizontal plane z = z_plane."""
+    d_cam = cam.backproject(np.asarray(uv, float), np.array(1.0))
+    d = T_base_cam[:3, :3] @ d_cam
+    o = T_base_cam[:3, 3]
+    s = (z_plane - o[2]) / d[2]
+    return o + s * d
+
+
+class PickPlaceWorld:
+    """The cell behind ``jaxgrasp.learning.action_learning.run_episode``.
+
+    Args:
+      cell: the simulated cell; cfg: settings; detector: any ``jg.perception.Detector``
+        (default: the colour detector of the cell's classes).
+    """
+
+    def __init__(
+        self,
+        cell: clutter.ClutterCell,
+        cfg: WorldConfig = WorldConfig(),  # noqa: B008
+        detector: P.Detector | None = None,
+    ):
+        self.cell, self.cfg = cell, cfg
+        self.detector = detector or P.ColourDetector(
+            {c: clutter.CLASSES[c].hue_deg for c in clutter.CLASS_NAMES}
+        )
+        self.cam = cell.camera_model
+        self._tray_q = cell.view_pair_q(cell.cfg.tray_center, cfg.view_height_m, cfg.baseline_m)
+        self.target: int | None = None
+        self.last_xy: np.ndarray | None = None
+        g = cell.gripper
+        self._stroke = 0.5 * g.max_opening
+        self._grasp_fn = jax.jit(
+            lambda pts, m, s: jg.grasp.antipodal_grasps(
+                pts,
+                mask=m,
+                scale=s,
+                mu=cfg.mu,
+                gripper_width=g.max_opening - 0.01,
+                pad_length=2 * g.pad_half[0],
+                top_k=1,
+            )
+        )
+        self._flange = cell.chain.flange()
+        self._ik = jax.jit(lambda T, key: jg.ik(self._flange, T, key=key))
+        tx, ty = cell.cfg.tray_center
+        hx, hy = cell.cfg.tray_half
+        self._tray_lo = jnp.array([tx - hx + 0.03, ty - hy + 0.03])
+        self._tray_hi = jnp.array([tx + hx - 0.03, ty + hy - 0.03])
+
+    # --- episodes ----------------------------------------------------------------------------
+    @property
+    def target_label(self) -> str:
+        return self.cell.classes[self.target]
+
+    def new_episode(self, rng: np.random.Generator, n_objects: int) -> str:
+        self.target = self.cell.reset(rng, n_objects)
+        self.last_xy = None
+        return self.target_label
+
+    def target_in_bin(self) -> bool:
+        """Ground truth: the episode's success."""
+        return self.cell.in_bin(self.target)
+
+    # --- perception --------------------------------------------------------------------------
+    def _view(self, close_view: bool):
+        if close_view and self.last_xy is not None:
+            try:
+                return self.cell.view_pair_q(
+                    self.last_xy, self.cfg.close_height_m, self.cfg.baseline_m
+                ), True
+            except ValueError:  # out of the arm's reach: fall back to the tray view
+                pass
+        return self._tray_q, False
+
+    def perceive(self, close_view: bool = False) -> dict:
+        """Render the pair, detect in both images, localise the target. Returns a dict with the
+        detections (left), the target's detection (or None), its depth map and view."""
+        (q_l, q_r), close = self._view(close_view)
+        left = self.cell.render(q_l, rgb_only=True).rgb
+        right = self.cell.render(q_r, rgb_only=True).rgb
+        det_l = self.detector.detect(left)
+        det_r = {d.label: d for d in self.detector.detect(right)}
+        T_bc = scene_lib.camera_pose(self.cell.chain, q_l, self.cell.T_flange_cam)
+        target = next((d for d in det_l if d.label == self.target_label), None)
+        return {
+            "left": left,
+            "right": right,
+            "detections": det_l,
+            "right_by_label": det_r,
+            "target": target,
+            "q_left": q_l,
+            "T_base_cam": T_bc,
+            "close": close,
+        }
+
+    # --- planning ----------------------------------------------------------------------------
+    def plan(
+        self, corrections: frozenset, failures: frozenset, *, close_view: bool
+    ) -> al.Plan | None:
+        cfg, cam, cell = self.cfg, self.cam, self.cell
+        per = self.perceive(close_view or "position" in corrections)
+        det = per["target"]
+        if det is None:
+            return None
+        T_bc = per["T_base_cam"]
+        h_cam = float(T_bc[2, 3])
+        ys = np.nonzero(det.mask.any(axis=1))[0]
+        ind = dict.fromkeys(al.INDICATORS, 0.0)
+        ind["detection_confidence"] = det.confidence
+        # depth of the target from the stereo-like pair (paper A's block matching, eqs. 9-12)
+        q_l = per["q_left"]
+        face = None
+        try:
+            depth = P.stereo_depth(
+                per["left"],
+                per["right"],
+                cam,
+                baseline_m=cfg.baseline_m,
+                z_near_m=h_cam - cfg.max_object_height_m,
+                z_far_m=h_cam + 0.02,
+                block_size=cfg.block_size,
+                max_mme=cfg.max_mme,
+                rows=(ys[0] - 2 * cfg.block_size, ys[-1] + 2 * cfg.block_size + 1),
+            )
+            face = P.top_face(depth, det.mask, cam)
+            ind["depth_validity"] = face.valid_fraction
+            z_face = face.depth_m
+        except ValueError:
+            z_face = h_cam - 0.015  # no depth: assume a low object on the tray bottom
+        # where to grasp: paper A's box centre, or (position correction) the top face's centroid
+        if "position" in corrections and face is not None:
+            uv = np.array([face.mask.nonzero()[1].mean(), face.mask.nonzero()[0].mean()])
+        else:
+            uv = np.array(det.bbox_centre)
+        p_base = P.camera_to_base(
+            cam.backproject(uv, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+        )
+        z_top = float(p_base[2])
+        # stereo consistency: the target in the right image sits d = f b / Z to the left
+        d_r = per["right_by_label"].get(det.label)
+        if d_r is not None:
+            disp = cam.fx * cfg.baseline_m / z_face
+            (xl, yl), (xr, yr) = det.bbox_centre, d_r.bbox_centre
+            ind["localisation_consistency"] = float(
+                np.exp(-np.hypot(xr - (xl - disp), yr - yl) / cfg.consistency_px)
+            )
+        # orientation: ellipse axis (eq. 17), snapped to its class, or the antipodal grasp
+        mom = P.shape_moments(det.mask.astype(np.uint8) * 255)
+        m_per_px = z_face / cam.fx
+        contour = P.largest_contour(det.mask.astype(np.uint8) * 255)
+        pts, pmask = jg.grasp.pad_contours([contour.astype(np.float32)], n_points=512)
+        g = self._grasp_fn(jnp.asarray(pts), jnp.asarray(pmask), m_per_px)
+        score = float(g.score[0, 0])
+        ind["grasp_quality"] = float(np.clip(score, 0.0, 1.0)) if np.isfinite(score) else 0.0
+        round_ = mom.eccentricity < cfg.round_eccentricity
+        if "orientation" in corrections and bool(g.valid[0, 0]):
+            # antipodal grasp in pixels: line p1 -> p2 is the closing direction
+            c_px = np.asarray(g.center[0, 0]) / m_per_px
+            close_dir = float(g.angle[0, 0])
+            uv = c_px
+            p_base = P.camera_to_base(
+                cam.backproject(uv, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+            )
+            ind["orientation_certainty"] = 1.0
+        else:
+            axis = mom.theta if round_ else _snap(mom.theta)
+            close_dir = axis + np.pi / 2  # the jaws close across the major axis
+            off = abs(np.rad2deg(mom.theta) - np.rad2deg(_snap(mom.theta)))
+            ind["orientation_certainty"] = 1.0 if round_ else float(1.0 - off / 22.5)
+        # opening: the region's extent along the closing direction, plus clearance
+        yy, xx = np.nonzero(det.mask)
+        proj = (xx - xx.mean()) * np.cos(close_dir) + (yy - yy.mean()) * np.sin(close_dir)
+        width = float((proj.max() - proj.min() + 1) * m_per_px)
+        opening = min(width + cfg.grasp_clearance_m, cell.gripper.max_opening)
+        # the gripper's y axis (its closing direction) along close_dir, in the world
+        yaw = _yaw_of_image_dir(T_bc[:3, :3], close_dir) - np.pi / 2
+        yaw = float((yaw + np.pi / 2) % np.pi - np.pi / 2)  # jaws are symmetric
+        depth_below = cfg.grasp_depth_slip_m if "slip" in corrections else cfg.grasp_depth_m
+        z_pad = max(z_top - depth_below, cell.gripper.pad_half[2] + 0.003)
+        # kNN clutter analysis over the other detections (centres on a plane 1.5 cm up)
+        centres, radii = [], []
+        others = [d for d in per["detections"] if d is not det]
+        for d in [det] + others:
+            c = _ray_plane(d.bbox_centre, T_bc, cam, 0.015)
+            centres.append(c[:2])
+            radii.append(np.sqrt(d.area_px / np.pi) * (h_cam - 0.015) / cam.fx)
+        centres[0] = p_base[:2]
+        span = 0.5 * opening + cell.gripper.pad_half[1] * 2
+        margin = (
+            cfg.obstacle_margin_corrected_m if "obstacle" in corrections else cfg.obstacle_margin_m
+        )
+        push = None
+        if others:
+            k = min(cfg.knn_k, len(centres))
+            obs = jg.grasp.knn_obstacles(
+                jnp.asarray(np.array(centres), jnp.float32),
+                jnp.asarray(np.array(radii), jnp.float32),
+                0,
+                span_radius=span,
+                k=k,
+                margin=margin,
+            )
+            worst_overlap = float(
+                np.max(np.where(np.asarray(obs.is_obstacle), np.asarray(obs.overlap), 0.0))
+            )
+            ind["obstacle_clearance"] = float(1.0 - np.clip(worst_overlap / span, 0.0, 1.0))
+            w = int(obs.worst)
+            if w >= 0:
+                slot = int(np.nonzero(np.asarray(obs.index) == w)[0][0])
+                pu = jg.grasp.plan_push(
+                    jnp.asarray(centres[0]),
+                    jnp.asarray(centres[w]),
+                    radii[w],
+                    float(obs.overlap[slot]),
+                    self._tray_lo,
+                    self._tray_hi,
+                )
+                push = {
+                    "start": np.asarray(pu.start),
+                    "end": np.asarray(pu.end),
+                    "label": others[w - 1].label,
+                }
+        else:
+            ind["obstacle_clearance"] = 1.0
+        ind["reachability"] = float(
+            self._reachable(p_base[:2], z_pad, yaw) and width < cell.gripper.max_opening - 0.005
+        )
+        ind["previous_outcome"] = 1.0 if not failures or failures <= corrections else 0.0
+        self.last_xy = p_base[:2].copy()
+        grasp = {
+            "xy": p_base[:2].copy(),
+            "z_pad": z_pad,
+            "yaw": yaw,
+            "opening": opening,
+            "width": width,
+            "slow": "slip" in corrections,
+        }
+        return al.Plan(
+            indicators=np.array([ind[k] for k in al.INDICATORS]),
+            grasp=grasp,
+            push=push,
+            corrections=corrections,
+            info={"close_view": per["close"], "z_top": z_top},
+        )
+
+    def _reachable(self, xy, z_pad: float, yaw: float) -> bool:
+        """Whether the arm's flange reaches the grasp pose, pointing down, ``gripper_length``
+        above the pads (jg.ik, tolerances 0.1 mm / 1 mrad)."""
+        T = scene_lib.look_down_pose(xy, z_pad + self.cfg.gripper_length_m, yaw)
+        r = self._ik(jnp.asarray(T, self._flange.dtype), jax.random.key(0))
+        return bool(r.success)
+
+    # --- acting ------------------------------------------------------------------------------
+    def push(self, plan: al.Plan) -> None:
+        """The closed gripper descends beside the obstacle, on the target's side, and slides it
+        away along the line from the target (``jg.grasp.plan_push``)."""
+        cfg, g = self.cfg, self.cell.gripper
+        (sx, sy), (ex, ey) = plan.push["start"], plan.push["end"]
+        yaw = float(np.arctan2(ey - sy, ex - sx))  # pads' broad side faces the push
+        closed = self._stroke
+        z = g.pad_half[2] + 0.004
+        self.cell.execute(
+            (sx, sy, cfg.approach_z_m, yaw, closed),
+            [
+                clutter.Segment((sx, sy, z, yaw, closed), 0.5),
+                clutter.Segment((ex, ey, z, yaw, closed), 0.8),
+                clutter.Segment((ex, ey, cfg.approach_z_m, yaw, closed), 0.4),
+            ],
+        )
+
+    def grasp(self, plan: al.Plan) -> al.Outcome:
+        """Approach 100 mm above (paper D), descend, close, lift, carry to the bin, release;
+        then observe: the finger readings and a re-detection in the tray view (eq. 21)."""
+        cfg, cell = self.cfg, self.cell
+        gp = plan.grasp
+        x, y = gp["xy"]
+        yaw, zp = gp["yaw"], gp["z_pad"]
+        f_open = max(0.0, 0.5 * (cell.gripper.max_opening - gp["opening"]))
+        f_sq = self._stroke + 0.02  # beyond contact: the position error is the squeeze
+        slow = 1.6 if gp["slow"] else 1.0
+        bx, by = cell.cfg.bin_center
+        ex = cell.execute(
+            (x, y, cfg.approach_z_m, yaw, f_open),
+            [
+                clutter.Segment((x, y, zp, yaw, f_open), 0.5),
+                clutter.Segment((x, y, zp, yaw, f_sq), 0.4),
+                clutter.Segment((x, y, cfg.lift_z_m, yaw, f_sq), 0.5 * slow),
+                clutter.Segment((bx, by, cfg.lift_z_m, yaw, f_sq), 0.8 * slow),
+                clutter.Segment((bx, by, 0.1, yaw, f_sq), 0.3),
+                clutter.Segment((bx, by, 0.1, yaw, 0.0), 0.3),
+            ],
+        )
+        o_close, o_lift, o_carry = (float(v) for v in ex.opening_m[1:4])
+        # observe: is the target still in the tray view?
+        q_l, _ = self._tray_q
+        still_there = any(
+            d.label == self.target_label
+            for d in self.detector.detect(self.cell.render(q_l, rgb_only=True).rgb)
+        )
+        held = 0.003
+        info = {
+            "opening_close": o_close,
+            "opening_lift": o_lift,
+            "opening_carry": o_carry,
+            "in_bin": self.target_in_bin(),
+        }
+        if o_carry > held and not still_there:
+            return al.Outcome(True, None, info)
+        if o_close <= held:
+            cause = "position"  # the jaws closed on nothing
+        elif (
+            o_close > gp["width"] + 0.012
+            and plan.indicators[al.INDICATORS.index("obstacle_clearance")] >= 1.0
+        ):
+            cause = "orientation"  # the jaws stopped wider than the target is across
+        elif o_close > gp["width"] + 0.012:
+            cause = "obstacle"  # ... with a neighbour in the fingers' way
+        elif o_lift <= held or o_carry <= held:
+            cause = "slip"  # held at the close, lost while lifting or carrying
+        else:
+            cause = "obstacle"  # carried something, but the target is still in the tray
+        return al.Outcome(False, cause, info)
