@@ -30,6 +30,11 @@ REPRODUCTIONS = {
         "lfd_grasp.yaml",
         "paper B, Table 5.4: grasp success per object (MJX trials of scored antipodal grasps)",
     ),
+    "action-learning": (
+        "jaxgrasp.experiments.action_learning",
+        "action_learning.yaml",
+        "paper A, Tables 6-7 + Fig. 17: self-correcting grasping in clutter (action learning)",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

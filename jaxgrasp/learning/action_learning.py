@@ -56,6 +56,19 @@ DEFAULT_WEIGHTS = {
     "grasp_quality": 10.0,
 }
 CAUSES = ("position", "orientation", "obstacle", "slip", "not_detected", "unreachable")
+# What action learning does when an indicator is weak (score < WEAK) and beta < beta_p: the
+# correction of the failure cause the indicator warns of (None: nothing to do but look again).
+REMEDIES = {
+    "detection_confidence": "position",
+    "localisation_consistency": "position",
+    "depth_validity": "position",
+    "orientation_certainty": "orientation",
+    "obstacle_clearance": "obstacle",
+    "reachability": None,
+    "previous_outcome": None,
+    "grasp_quality": "orientation",
+}
+WEAK = 0.5
 
 
 def weight_vector(weights: dict[str, float] | None = None) -> np.ndarray:
@@ -136,7 +149,7 @@ class Attempt:
     label: str
     beta: float
     beta_p: float
-    action: str  # "grasp", "push+grasp", "push", "look", "none"
+    action: str  # what the cycle did: "grasp", "push+grasp", "replan+grasp", "look", ...
     verified: bool
     cause: str | None
     corrections: tuple
@@ -241,6 +254,20 @@ def run_episode(
                 continue
             beta = float(assess(plan.indicators, weights))
         if learning and beta < beta_p:
+            # plan again with the remedies of the weak indicators, in the same cycle
+            remedies = {
+                REMEDIES[k]
+                for k, v in zip(INDICATORS, plan.indicators, strict=True)
+                if v < WEAK and REMEDIES[k] is not None
+            }
+            if not remedies <= corrections:
+                this_episode |= remedies
+                corrections = corrections | frozenset(remedies)
+                again = world.plan(corrections, frozenset(failures), close_view=close_view)
+                if again is not None:
+                    plan, action = again, ("push+replan" if action == "push" else "replan")
+                    beta = float(assess(plan.indicators, weights))
+        if learning and beta < beta_p:
             rec = Attempt(
                 episode,
                 cycle,
@@ -258,7 +285,7 @@ def run_episode(
             close_view = True
             continue
         out = world.grasp(plan)
-        action = "push+grasp" if action == "push" else "grasp"
+        action = "grasp" if action == "none" else action + "+grasp"
         rec = Attempt(
             episode,
             cycle,

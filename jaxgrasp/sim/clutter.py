@@ -75,16 +75,17 @@ class ObjectClass:
 
 
 def _ring_parts(radius: float, tube: float, n: int = 12) -> tuple:
+    """A torus of n capsules, each along the tangent of its place on the circle."""
     half = radius * np.sin(np.pi / n)
     return tuple(
         Part(
             "capsule",
             (tube, half),
             (radius * np.cos(a), radius * np.sin(a), 0.0),
-            yaw=float(a),
+            yaw=float(a + np.pi / 2),
             pitch=np.pi / 2,
         )
-        for a in (2 * np.pi * (k + 0.5) / n + np.pi / 2 for k in range(n))
+        for a in (2 * np.pi * k / n for k in range(n))
     )
 
 
@@ -459,6 +460,33 @@ class ClutterCell:
         self._park_gripper()
         self.step(settle_s)
         return self.active[0]
+
+    def place(self, poses: dict[str, tuple], *, settle_s: float = 0.5) -> None:
+        """Put the named classes at (x, y, yaw) [m, m, rad] resting on the tray bottom (the
+        others out of view), the first one the target, and let them settle: constructed
+        layouts for tests and demonstrations."""
+        unknown = [c for c in poses if c not in CLASSES]
+        if unknown or not poses:
+            raise ValueError(f"poses must name classes of {list(CLASS_NAMES)}, got {list(poses)}")
+        mujoco.mj_resetData(self.model, self.data)
+        for i in range(len(self.classes)):
+            a = self._obj_qadr[i]
+            self.data.qpos[a : a + 7] = [
+                -1.5 - 0.3 * (i % 5),
+                -0.6 + 0.4 * (i // 5),
+                0.1,
+                1,
+                0,
+                0,
+                0,
+            ]
+        self.active = [self.class_index(c) for c in poses]
+        for c, (x, y, yaw) in poses.items():
+            a = self._obj_qadr[self.class_index(c)]
+            z = CLASSES[c].half_height + 0.001
+            self.data.qpos[a : a + 7] = [x, y, z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        self._park_gripper()
+        self.step(settle_s)
 
     def step(self, seconds: float) -> None:
         """Advance the physics with the current controls."""

@@ -56,7 +56,7 @@ class WorldConfig:
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
     lift_z_m: float = 0.18
-    consistency_px: float = 6.0  # stereo consistency scale of the localisation indicator
+    consistency_px: float = 12.0  # stereo consistency scale of the localisation indicator
     round_eccentricity: float = 0.6  # below: orientation does not matter
     gripper_length_m: float = 0.14  # flange to the pads' centre
 

@@ -1,0 +1,348 @@
+"""Reproduction of paper A's self-correcting grasping (Tables 6-7, Fig. 17), in simulation.
+
+Simulated setting: paper A's MELFA RV-3SD carries a 640 x 480 C920-like camera (DFoV 78 deg);
+MuJoCo renders its views of a tray with 4-8 of paper A's ten target classes dropped into it
+(``jaxgrasp.sim.clutter``: touching, overlapping, leaning), one of them the target. Perception
+sees only the rendered RGB images: a colour detector (one hue per class, in place of paper A's
+YOLOv3), paper A's stereo-like pair (100 mm shift through ``jg.ik``) and block matching for
+depth, the ellipse orientation classes, kNN clutter analysis (k = 5). A free-floating parallel
+jaw (paper A's three-finger hand has no public model; reachability is checked by ``jg.ik`` on
+the arm) grasps, lifts and carries to a bin in MuJoCo; the robot verifies by re-detection and
+its finger readings; success = the target lies in the bin (ground truth).
+
+Conditions, in the same scenes (episode i has the same seed in every condition): without
+action learning (every cycle perceives and grasps as paper A's plan, whatever beta is) and with
+it (``jaxgrasp.learning.action_learning``), at cycle limits 2 and 3. Without learning a run at
+limit 3 also gives limit 2 (the first two cycles are the same); with learning each limit runs
+on its own, since the memory of one episode shapes the next.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxgrasp.experiments import common
+from jaxgrasp.experiments.lfd_grasp import wilson_interval
+
+PAPER = {  # Tables 6-7: success rate over 21 real trials
+    (False, 2): 0.142,
+    (True, 2): 0.642,
+    (False, 3): 0.285,
+    (True, 3): 0.857,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    experiment: str
+    robot: str = "melfa_rv3sd"
+    n_episodes: int = 500
+    n_objects: list[int] = dataclasses.field(default_factory=lambda: [4, 8])  # per tray, inclusive
+    cycle_limits: list[int] = dataclasses.field(default_factory=lambda: [2, 3])
+    beta_p: float = 65.0  # paper A: 60 and 70
+    weights: dict = dataclasses.field(default_factory=dict)  # {} = the module's defaults
+    workers: int = 2  # processes (one condition each)
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
+    quick: list[str] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        from jaxgrasp.learning import action_learning as al
+
+        if self.experiment != "action-learning":
+            raise ValueError(f"experiment must be 'action-learning', got {self.experiment!r}")
+        if self.n_episodes < 1:
+            raise ValueError(f"n_episodes must be >= 1, got {self.n_episodes}")
+        lo, hi = self.n_objects
+        if not 2 <= lo <= hi <= 10:
+            raise ValueError(
+                f"n_objects must be [lo, hi] with 2 <= lo <= hi <= 10, got {self.n_objects}"
+            )
+        if not self.cycle_limits or min(self.cycle_limits) < 1:
+            raise ValueError(f"cycle_limits must be positive, got {self.cycle_limits}")
+        if not 0 <= self.beta_p <= 100:
+            raise ValueError(f"beta_p must be in [0, 100], got {self.beta_p}")
+        if self.weights:
+            al.weight_vector(self.weights)  # raises on bad names or values
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {self.workers}")
+
+
+def _conditions(cfg: Config) -> list[tuple[bool, int]]:
+    """(learning, cycle limit) runs: one run without learning at the largest limit, one with
+    learning per limit."""
+    return [(False, max(cfg.cycle_limits))] + [(True, c) for c in sorted(cfg.cycle_limits)]
+
+
+def _episode_seed(cfg: Config, i: int) -> int:
+    return cfg.seeds[0] * 1_000_003 + i
+
+
+def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progress: bool = False):
+    """Run (or resume) one condition; each finished episode is appended to ``log_path`` (JSON
+    lines), so a killed run resumes where it stopped: the memory is rebuilt from the logged
+    attempts and the remaining episodes run as they would have."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from tqdm.auto import tqdm
+
+    import jaxgrasp as jg
+    from jaxgrasp.learning import action_learning as al
+    from jaxgrasp.sim import clutter, pick_place
+
+    done = []
+    if os.path.exists(log_path):
+        with open(log_path) as f:
+            for line in f:
+                try:
+                    done.append(json.loads(line))
+                except json.JSONDecodeError:  # a line cut by the kill: run that episode again
+                    break
+    memory = al.Memory()
+    for ep in done:
+        for a in ep["attempts"]:
+            memory.record(al.Attempt(**a))
+    weights = al.weight_vector(cfg.weights or None)
+    cell = clutter.ClutterCell(jg.robots.load(cfg.robot))
+    world = pick_place.PickPlaceWorld(cell)
+    lo, hi = cfg.n_objects
+    # rewrite the good lines, so that a partial last line is gone before appending
+    with open(log_path, "w") as f:
+        for ep in done:
+            f.write(json.dumps(ep) + "\n")
+    name = f"{'with' if learning else 'without'} AL, limit {limit}"
+    with open(log_path, "a") as f:
+        for i in tqdm(
+            range(len(done), cfg.n_episodes),
+            desc=name,
+            disable=not progress,
+            initial=len(done),
+            total=cfg.n_episodes,
+        ):
+            rng = np.random.default_rng(_episode_seed(cfg, i))
+            label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
+            t0 = time.perf_counter()
+            r = al.run_episode(
+                world,
+                label=label,
+                episode=i,
+                cycle_limit=limit,
+                beta_p=cfg.beta_p,
+                learning=learning,
+                memory=memory,
+                weights=weights,
+            )
+            rec = {
+                "episode": i,
+                "label": label,
+                "n_objects": len(cell.active),
+                "verified": r.success,
+                "success": world.target_in_bin(),
+                "cycles": r.cycles,
+                "success_cycle": r.success_cycle,
+                "seconds": time.perf_counter() - t0,
+                "attempts": [common._plain(dataclasses.asdict(a)) for a in r.attempts],
+            }
+            f.write(json.dumps(common._plain(rec)) + "\n")
+            f.flush()
+    cell.close()
+    with open(log_path) as f:
+        return [json.loads(line) for line in f]
+
+
+def _success_within(episodes: list[dict], limit: int) -> np.ndarray:
+    """Ground-truth success with at most ``limit`` cycles: the target ended in the bin and the
+    loop stopped by then (for runs whose loop is the same up to that cycle)."""
+    return np.array([e["success"] and e["cycles"] <= limit for e in episodes])
+
+
+def _two_proportion_p(k1: int, n1: int, k2: int, n2: int) -> float:
+    """Two-sided Fisher exact test p-value of k1/n1 against k2/n2."""
+    from scipy.stats import fisher_exact
+
+    return float(fisher_exact([[k1, n1 - k1], [k2, n2 - k2]]).pvalue)
+
+
+def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
+    from concurrent.futures import ProcessPoolExecutor
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    conds = _conditions(cfg)
+    logs = {c: str(out / f"episodes_{'al' if c[0] else 'plain'}_limit{c[1]}.jsonl") for c in conds}
+    if cfg.workers == 1 or len(conds) == 1:
+        runs = {c: run_condition(cfg, *c, logs[c], progress) for c in conds}
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(
+            min(cfg.workers, len(conds)), mp_context=mp.get_context("spawn")
+        ) as ex:
+            futs = {c: ex.submit(run_condition, cfg, *c, logs[c], progress) for c in conds}
+            runs = {c: f.result() for c, f in futs.items()}
+    plain = runs[conds[0]]
+    rows, summary = [], {}
+    for limit in sorted(cfg.cycle_limits):
+        s_plain = _success_within(plain, limit)
+        s_al = _success_within(runs[(True, limit)], limit)
+        n = len(s_al)
+        for learning, s in ((False, s_plain), (True, s_al)):
+            k = int(s.sum())
+            lo, hi = wilson_interval(k, len(s))
+            tag = "with" if learning else "without"
+            rows.append(
+                common.row(
+                    f"success rate {tag} action learning, cycle limit {limit}",
+                    "fraction",
+                    PAPER.get((learning, limit)),
+                    k / len(s),
+                )
+            )
+            rows.append(common.row(f"  95% CI low ({tag}, limit {limit})", "fraction", None, lo))
+            rows.append(common.row(f"  95% CI high ({tag}, limit {limit})", "fraction", None, hi))
+            summary[f"{tag}_limit{limit}"] = {
+                "k": k,
+                "n": len(s),
+                "rate": k / len(s),
+                "ci95": [lo, hi],
+            }
+        p = _two_proportion_p(int(s_al.sum()), n, int(s_plain.sum()), len(s_plain))
+        rows.append(common.row(f"gain p-value (Fisher exact), limit {limit}", "", None, p))
+        summary[f"p_value_limit{limit}"] = p
+    al_max = runs[(True, max(cfg.cycle_limits))]
+    cycles = np.array([e["cycles"] for e in al_max])
+    rows.append(
+        common.row(
+            f"mean cycles used with action learning (limit {max(cfg.cycle_limits)})",
+            "cycles",
+            None,
+            float(cycles.mean()),
+        )
+    )
+    grasps = [a for e in al_max for a in e["attempts"] if a["action"].endswith("grasp")]
+    rows.append(
+        common.row(
+            "grasps per episode with action learning", "grasps", None, len(grasps) / len(al_max)
+        )
+    )
+    agree = np.mean([e["verified"] == e["success"] for c in conds for e in runs[c]])
+    rows.append(
+        common.row(
+            "verification by re-detection agrees with ground truth", "fraction", None, float(agree)
+        )
+    )
+    causes = {}
+    for c in conds:
+        cnt: dict[str, int] = {}
+        for e in runs[c]:
+            for a in e["attempts"]:
+                if a["cause"] is not None:
+                    cnt[a["cause"]] = cnt.get(a["cause"], 0) + 1
+        causes[f"{'with' if c[0] else 'without'}_limit{c[1]}"] = cnt
+    betas = {
+        f"{'with' if c[0] else 'without'}_limit{c[1]}": [
+            a["beta"] for e in runs[c] for a in e["attempts"]
+        ]
+        for c in conds
+    }
+    figures = _figures(out, cfg, runs, conds, betas)
+    per_class = {}
+    for e in al_max:
+        per_class.setdefault(e["label"], []).append(e["success"])
+    setting = (
+        f"simulated (MuJoCo renders and physics), {cfg.n_episodes} episodes per condition, "
+        f"{cfg.n_objects[0]}-{cfg.n_objects[1]} objects of paper A's 10 classes per tray, "
+        f"beta_p = {cfg.beta_p}, colour detector in place of YOLOv3, parallel-jaw gripper in "
+        "place of the three-finger hand"
+    )
+    result = common.results_document(
+        "action-learning",
+        cfg,
+        rows,
+        setting=setting,
+        extra={
+            "summary": summary,
+            "failure_causes": causes,
+            "per_class_success_with_al": {k: float(np.mean(v)) for k, v in per_class.items()},
+            "seconds_per_episode": {
+                f"{'with' if c[0] else 'without'}_limit{c[1]}": float(
+                    np.mean([e["seconds"] for e in runs[c]])
+                )
+                for c in conds
+            },
+            "figures": figures,
+            "episode_logs": [Path(v).name for v in logs.values()],
+            "wall_s": time.perf_counter() - t_start,
+        },
+    )
+    common.write_results(
+        out, result, title="Paper A: self-correcting grasping with action learning (simulated)"
+    )
+    return result
+
+
+def _figures(out: Path, cfg: Config, runs, conds, betas) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    # Fig. 17: distribution of beta over attempts, with beta_p, and normal fits
+    fig, ax = plt.subplots(figsize=(6, 4))
+    xs = np.linspace(0, 100, 400)
+    for key, b in betas.items():
+        b = np.asarray(b, float)
+        if b.size < 2:
+            continue
+        ax.hist(b, bins=40, range=(0, 100), density=True, alpha=0.35, label=f"beta, {key}")
+        mu, sd = b.mean(), max(b.std(), 1e-6)
+        ax.plot(xs, np.exp(-0.5 * ((xs - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)))
+    ax.axvline(cfg.beta_p, color="k", ls="--", label=f"beta_p = {cfg.beta_p:g}")
+    ax.set_xlabel("environment assessment beta")
+    ax.set_ylabel("density")
+    ax.legend(fontsize=7)
+    names.append(common.save_png(fig, out, "fig17_beta_pdf.png"))
+    # success rate at each cycle limit
+    fig, ax = plt.subplots(figsize=(6, 4))
+    limits = np.arange(1, max(cfg.cycle_limits) + 1)
+    for c in conds:
+        rate = [_success_within(runs[c], k).mean() for k in limits if k <= c[1]]
+        ax.plot(
+            limits[: len(rate)],
+            rate,
+            "o-",
+            label=f"{'with' if c[0] else 'without'} AL (limit {c[1]})",
+        )
+    for (learning, limit), p in PAPER.items():
+        ax.plot([limit], [p], "x", color="C3" if learning else "C7", ms=9)
+    ax.set_xlabel("cycles allowed")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.02)
+    ax.set_xticks(limits)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, title="x: paper A", title_fontsize=8)
+    names.append(common.save_png(fig, out, "success_vs_cycles.png"))
+    # learning over episodes: rolling success with action learning
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for c in conds:
+        s = _success_within(runs[c], c[1]).astype(float)
+        w = max(1, min(50, len(s) // 5))
+        roll = np.convolve(s, np.ones(w) / w, mode="valid")
+        ax.plot(
+            np.arange(w, len(s) + 1),
+            roll,
+            label=f"{'with' if c[0] else 'without'} AL (limit {c[1]})",
+        )
+    ax.set_xlabel("episode")
+    ax.set_ylabel("success rate (rolling mean)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    names.append(common.save_png(fig, out, "success_over_episodes.png"))
+    return names

@@ -1,0 +1,343 @@
+"""Paper A's action-learning loop, stage by stage: kNN obstacles and pushes (closed forms), beta
+arithmetic, the cycle logic on constructed worlds, the colour detector and top-face
+localisation on synthetic images, a push in physics, and whole episodes (resumable) on the CPU."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+import jaxgrasp as jg
+from jaxgrasp.learning import action_learning as al
+from jaxgrasp.sim import clutter
+from jaxgrasp.sim import scene as S
+
+EGL_OK, EGL_WHY = S.egl_available()
+needs_egl = pytest.mark.skipif(not EGL_OK, reason=f"no offscreen OpenGL (EGL) here: {EGL_WHY}")
+
+
+# --- kNN obstacles and pushes ------------------------------------------------------------------
+def test_knn_obstacles_on_known_layouts():
+    # target at the origin, circle 5 cm; neighbours of radius 2 cm at 6, 9, 20 and 40 cm
+    c = np.array([[0, 0], [0.06, 0], [0, 0.09], [0.2, 0], [0, -0.4], [0.5, 0.5]], np.float32)
+    r = np.full(6, 0.02, np.float32)
+    o = jg.grasp.knn_obstacles(c, r, 0, span_radius=0.05)
+    np.testing.assert_array_equal(o.index, [1, 2, 3, 4])  # k = 5: four nearest, nearest first
+    np.testing.assert_allclose(o.distance, [0.06, 0.09, 0.2, 0.4], atol=1e-6)
+    np.testing.assert_allclose(o.overlap, [0.01, -0.02, -0.13, -0.33], atol=1e-6)
+    np.testing.assert_array_equal(o.is_obstacle, [True, False, False, False])
+    assert int(o.worst) == 1
+    # no overlap anywhere: no obstacle, worst = -1; a margin turns the 9 cm one into one
+    o2 = jg.grasp.knn_obstacles(c, r, 0, span_radius=0.03)
+    assert not np.any(o2.is_obstacle) and int(o2.worst) == -1
+    o3 = jg.grasp.knn_obstacles(c, r, 0, span_radius=0.03, margin=0.045)
+    np.testing.assert_array_equal(o3.is_obstacle, [True, True, False, False])
+    assert int(o3.worst) == 1  # the most overlapping one is pushed first
+
+
+def test_knn_obstacles_padding_target_index_and_batch():
+    c = np.array([[0.1, 0.1], [0, 0], [0.13, 0.1], [9, 9]], np.float32)
+    r = np.array([0.01, 0.01, 0.02, 0.01], np.float32)
+    valid = np.array([True, True, True, False])
+    o = jg.grasp.knn_obstacles(c, r, 0, span_radius=0.02, valid=valid, k=5)
+    np.testing.assert_array_equal(o.index, [2, 1, -1, -1])  # padding never counts
+    assert np.isinf(o.distance[2]) and not o.is_obstacle[2]
+    assert int(o.worst) == 2
+    # a batch of scenes with different targets equals the scenes one by one
+    cb, rb = np.stack([c, c[::-1]]), np.stack([r, r[::-1]])
+    vb = np.stack([valid, valid[::-1]])
+    ob = jg.grasp.knn_obstacles(cb, rb, np.array([0, 3]), span_radius=0.02, valid=vb)
+    o_second = jg.grasp.knn_obstacles(cb[1], rb[1], 3, span_radius=0.02, valid=vb[1])
+    np.testing.assert_array_equal(ob.index[0], o.index)
+    np.testing.assert_array_equal(ob.index[1], o_second.index)
+    np.testing.assert_array_equal(ob.worst, [2, 1])
+
+
+def test_knn_obstacles_bad_input():
+    c = np.zeros((4, 2), np.float32)
+    with pytest.raises(ValueError, match="centres"):
+        jg.grasp.knn_obstacles(np.zeros((4, 3)), np.zeros(4), 0, span_radius=0.05)
+    with pytest.raises(ValueError, match="radii"):
+        jg.grasp.knn_obstacles(c, np.zeros(3), 0, span_radius=0.05)
+    with pytest.raises(ValueError, match="k must"):
+        jg.grasp.knn_obstacles(c, np.zeros(4), 0, span_radius=0.05, k=9)
+    with pytest.raises(ValueError, match="span_radius"):
+        jg.grasp.knn_obstacles(c, np.zeros(4), 0, span_radius=0.0)
+
+
+def test_plan_push_geometry():
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    p = jg.grasp.plan_push(
+        np.array([0.0, 0.0]), np.array([0.0, 0.05]), 0.02, 0.01, lo, hi, pad_half_width=0.012
+    )
+    np.testing.assert_allclose(p.direction, [0, 1], atol=1e-7)
+    np.testing.assert_allclose(p.start, [0, 0.05 - 0.032], atol=1e-7)  # on the target's side
+    # travel: the overlap + 3 cm beyond it + the start offset
+    np.testing.assert_allclose(p.end, [0, 0.05 - 0.032 + 0.01 + 0.03 + 0.032], atol=1e-7)
+    clipped = jg.grasp.plan_push(
+        np.array([0.0, 0.0]), np.array([0.0, 0.05]), 0.02, 0.01, lo, np.array([1.0, 0.06])
+    )
+    assert float(clipped.end[1]) == pytest.approx(0.06)
+    same = jg.grasp.plan_push(np.zeros(2), np.zeros(2), 0.02, 0.05, lo, hi)
+    np.testing.assert_allclose(same.direction, [1, 0])  # coincident centres: a defined push
+
+
+# --- beta ----------------------------------------------------------------------------------------
+def test_beta_arithmetic():
+    w = al.weight_vector()
+    assert w.sum() == pytest.approx(100.0)
+    assert al.assess(np.ones(8)) == pytest.approx(100.0)
+    assert al.assess(np.zeros(8)) == pytest.approx(0.0)
+    one = np.zeros(8)
+    one[al.INDICATORS.index("obstacle_clearance")] = 0.5
+    assert al.assess(one) == pytest.approx(0.5 * al.DEFAULT_WEIGHTS["obstacle_clearance"])
+    # equal weights of any scale: beta = 100 x the mean score
+    eq = al.weight_vector(dict.fromkeys(al.INDICATORS, 3.0))
+    s = np.linspace(0, 1, 8)
+    assert al.assess(s, eq) == pytest.approx(100 * s.mean())
+    assert al.assess(np.stack([s, np.ones(8)]), eq).shape == (2,)
+    nan = np.ones(8)
+    nan[0] = np.nan  # a missing measurement earns nothing
+    assert al.assess(nan) == pytest.approx(100.0 - al.DEFAULT_WEIGHTS["detection_confidence"])
+    with pytest.raises(ValueError, match="\\[0, 1\\]"):
+        al.assess(np.full(8, 1.5))
+    with pytest.raises(ValueError, match="shape"):
+        al.assess(np.ones(7))
+    with pytest.raises(ValueError, match="missing"):
+        al.weight_vector({"detection_confidence": 1.0})
+    with pytest.raises(ValueError, match=">= 0"):
+        al.weight_vector({**al.DEFAULT_WEIGHTS, "grasp_quality": -1.0})
+
+
+# --- the cycle logic on constructed worlds -------------------------------------------------------
+class FakeWorld:
+    """Plans with given indicator scores; grasps succeed from the n-th on; records calls."""
+
+    def __init__(self, scores=1.0, succeed_from=1, cause="position", push=None, remedied=None):
+        self.scores, self.succeed_from, self.cause = scores, succeed_from, cause
+        self.push_plan, self.remedied = push, remedied
+        self.grasps, self.pushes, self.plans = 0, 0, []
+
+    def plan(self, corrections, failures, *, close_view):
+        self.plans.append((corrections, failures, close_view))
+        s = self.scores
+        if self.remedied is not None and self.remedied in corrections:
+            s = 1.0
+        return al.Plan(np.full(8, s), grasp="g", push=self.push_plan, corrections=corrections)
+
+    def push(self, plan):
+        self.pushes += 1
+
+    def grasp(self, plan):
+        self.grasps += 1
+        ok = self.grasps >= self.succeed_from
+        return al.Outcome(ok, None if ok else self.cause)
+
+
+def _run(world, learning, limit=3, beta_p=65.0, memory=None, label="beam"):
+    return al.run_episode(
+        world,
+        label=label,
+        episode=0,
+        cycle_limit=limit,
+        beta_p=beta_p,
+        learning=learning,
+        memory=memory or al.Memory(),
+    )
+
+
+@pytest.mark.parametrize("learning", [False, True])
+def test_cycles_stop_at_success_and_at_the_limit(learning):
+    w = FakeWorld(succeed_from=2)
+    r = _run(w, learning)
+    assert r.success and r.cycles == 2 and r.success_cycle == 2 and w.grasps == 2
+    w = FakeWorld(succeed_from=99)
+    r = _run(w, learning, limit=3)
+    assert not r.success and r.cycles == 3 and r.success_cycle is None and w.grasps == 3
+    assert [a.cause for a in r.attempts] == ["position"] * 3
+
+
+def test_learning_never_grasps_below_the_pass_grade():
+    w = FakeWorld(scores=0.4, succeed_from=99)  # beta = 40 < 65, and no remedy raises it
+    r = _run(w, learning=True, limit=3)
+    assert w.grasps == 0 and not r.success and r.cycles == 3
+    assert all(a.beta < a.beta_p and a.action in ("look", "replan") for a in r.attempts)
+    # without learning the same world grasps every cycle, whatever beta is
+    w = FakeWorld(scores=0.4, succeed_from=99)
+    _run(w, learning=False, limit=3)
+    assert w.grasps == 3
+
+
+def test_remedies_raise_beta_in_the_same_cycle():
+    # every indicator weak; the remedy "orientation" makes the plan good: grasp in cycle 1
+    w = FakeWorld(scores=0.3, remedied="orientation")
+    r = _run(w, learning=True)
+    assert r.success and r.cycles == 1 and w.grasps == 1
+    assert r.attempts[0].action == "replan+grasp" and "orientation" in r.attempts[0].corrections
+
+
+def test_reflection_corrects_the_cause_and_memory_carries_it():
+    memory = al.Memory()
+    w = FakeWorld(succeed_from=2, cause="slip")
+    r = _run(w, learning=True, memory=memory)
+    assert r.success
+    assert "slip" not in w.plans[0][0] and "slip" in w.plans[1][0]  # corrected after failing
+    assert w.plans[1][1] == frozenset({"slip"})  # and the world is told of the failure
+    # a later episode of the same class starts corrected; another class does not
+    w2 = FakeWorld()
+    _run(w2, learning=True, memory=memory)
+    assert "slip" in w2.plans[0][0]
+    w3 = FakeWorld()
+    _run(w3, learning=True, memory=memory, label="ring")
+    assert w3.plans[0][0] == frozenset()
+    # without learning nothing is corrected
+    w4 = FakeWorld(succeed_from=2, cause="slip")
+    _run(w4, learning=False, memory=memory)
+    assert all(p[0] == frozenset() for p in w4.plans)
+
+
+def test_obstacles_are_pushed_only_with_learning():
+    w = FakeWorld(push={"start": 0})
+    r = _run(w, learning=True)
+    assert w.pushes == 1 and r.attempts[0].action == "push+grasp"
+    w = FakeWorld(push={"start": 0})
+    _run(w, learning=False)
+    assert w.pushes == 0
+
+
+def test_episode_arguments_are_checked():
+    with pytest.raises(ValueError, match="cycle_limit"):
+        _run(FakeWorld(), True, limit=0)
+    with pytest.raises(ValueError, match="beta_p"):
+        _run(FakeWorld(), True, beta_p=120)
+
+
+# --- perception on synthetic images ----------------------------------------------------------
+def _hue_rgb(hue_deg):
+    import colorsys
+
+    return [int(255 * v) for v in colorsys.hsv_to_rgb(hue_deg / 360, 0.9, 0.85)]
+
+
+def test_colour_detector_on_drawn_objects():
+    img = np.full((240, 320, 3), 60, np.uint8)  # grey tray
+    cv2.rectangle(img, (20, 30), (79, 59), _hue_rgb(0), -1)  # 60 x 30 px "attractor"
+    cv2.circle(img, (200, 120), 25, _hue_rgb(180), -1)  # "ring"
+    # a "beam" cut in two by a grey bar (an occluder): one detection, lower confidence
+    cv2.rectangle(img, (100, 180), (299, 199), _hue_rgb(36), -1)
+    cv2.rectangle(img, (240, 170), (259, 210), (60, 60, 60), -1)
+    det = jg.perception.ColourDetector({"attractor": 0, "beam": 36, "ring": 180}).detect(img)
+    by = {d.label: d for d in det}
+    assert set(by) == {"attractor", "beam", "ring"}
+    assert by["attractor"].bbox == (20, 30, 60, 30)
+    assert by["attractor"].bbox_centre == (50.0, 45.0)  # paper A eqs. 26-27
+    assert by["attractor"].confidence > 0.95 and by["attractor"].area_px == 60 * 30
+    x, y, w, h = by["ring"].bbox
+    assert abs(x + w / 2 - 200.5) <= 1 and abs(y + h / 2 - 120.5) <= 1
+    # the beam: 140 + 40 px long pieces -> the largest holds 140 / 180 of the mask (times the
+    # hue agreement, a little below 1 after 8-bit hue quantisation)
+    assert 0.9 * 140 / 180 < by["beam"].confidence < 140 / 180 + 0.01
+    assert by["beam"].bbox == (100, 180, 200, 20)
+
+
+def test_colour_detector_bad_arguments():
+    with pytest.raises(ValueError, match="hue_tolerance_deg"):
+        jg.perception.ColourDetector({"a": 0, "b": 20}, hue_tolerance_deg=14)
+    with pytest.raises(ValueError, match="rgb"):
+        jg.perception.ColourDetector({"a": 0}).detect(np.zeros((10, 10), np.uint8))
+
+
+def test_top_face_of_a_raised_box():
+    cam = jg.perception.PinholeCamera.from_dfov(320, 240, 60.0)
+    depth = np.full((240, 320), 0.30, np.float32)  # the tray bottom 30 cm away
+    depth[100:140, 200:260] = 0.27  # a box 3 cm tall
+    depth[100:140, 200:210] = np.nan  # no match at its left edge
+    region = np.zeros((240, 320), bool)
+    region[96:144, 196:264] = True  # the detector's mask spills over the edges
+    face = jg.perception.top_face(depth, region, cam)
+    assert face.depth_m == pytest.approx(0.27)
+    ys, xs = np.nonzero(face.mask)
+    assert ys.min() >= 100 and ys.max() < 140 and xs.min() >= 210 and xs.max() < 260
+    np.testing.assert_allclose(
+        face.p_cam, cam.backproject(np.array([xs.mean(), ys.mean()]), np.array(0.27))
+    )
+    assert 0.5 < face.valid_fraction < 1.0
+    with pytest.raises(ValueError, match="no valid depth"):
+        jg.perception.top_face(np.full((240, 320), np.nan, np.float32), region, cam)
+
+
+# --- physics ---------------------------------------------------------------------------------
+def test_push_moves_the_obstacle_away_from_the_target_in_physics():
+    from jaxgrasp.sim import pick_place
+
+    cell = clutter.ClutterCell()
+    tx, ty = cell.cfg.tray_center
+    cell.place({"sponge": (tx, ty, 0.0), "attractor": (tx, ty + 0.06, 0.0)})
+    i_t, i_o = cell.class_index("sponge"), cell.class_index("attractor")
+    t0, o0 = cell.object_pose(i_t)[:2], cell.object_pose(i_o)[:2]
+    obs = jg.grasp.knn_obstacles(
+        np.array([t0, o0], np.float32),
+        np.array([0.04, 0.018], np.float32),
+        0,
+        span_radius=0.05,
+        k=2,
+    )
+    assert bool(obs.is_obstacle[0])
+    lo = np.array([tx - 0.09, ty - 0.11])
+    hi = np.array([tx + 0.09, ty + 0.11])
+    p = jg.grasp.plan_push(t0, o0, 0.018, float(obs.overlap[0]), lo, hi)
+    world = pick_place.PickPlaceWorld.__new__(pick_place.PickPlaceWorld)  # physics only
+    world.cell, world.cfg, world._stroke = cell, pick_place.WorldConfig(), 0.05
+    world.push(al.Plan(np.ones(8), push={"start": np.asarray(p.start), "end": np.asarray(p.end)}))
+    t1, o1 = cell.object_pose(i_t)[:2], cell.object_pose(i_o)[:2]
+    gap0, gap1 = np.linalg.norm(o0 - t0), np.linalg.norm(o1 - t1)
+    assert gap1 > gap0 + 0.03  # the obstacle is off the target's circle now
+    assert np.linalg.norm(t1 - t0) < 0.01  # and the target stayed where it was
+    obs1 = jg.grasp.knn_obstacles(
+        np.array([t1, o1], np.float32),
+        np.array([0.04, 0.018], np.float32),
+        0,
+        span_radius=0.05,
+        k=2,
+    )
+    assert not bool(obs1.is_obstacle[0])
+
+
+@needs_egl
+def test_episodes_end_to_end_and_resume(tmp_path):
+    """Two whole episodes with action learning on the CPU (render, detect, localise, push,
+    grasp, verify), logged; a run killed after the first resumes and gives the same records."""
+    from jaxgrasp.experiments import action_learning as X
+
+    cfg = X.Config(experiment="action-learning", n_episodes=2, n_objects=[4, 5], workers=1)
+    log = tmp_path / "a.jsonl"
+    eps = X.run_condition(cfg, True, 2, str(log))
+    assert len(eps) == 2
+    for e in eps:
+        assert 1 <= e["cycles"] <= 2 and len(e["attempts"]) == e["cycles"]
+        assert e["label"] in clutter.CLASS_NAMES and 4 <= e["n_objects"] <= 5
+        if e["success"]:
+            assert e["success_cycle"] == e["cycles"]
+        assert all(0 <= a["beta"] <= 100 for a in e["attempts"])
+    # kill after the first episode, mid-way through writing the second line
+    lines = log.read_text().splitlines()
+    log.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
+    again = X.run_condition(cfg, True, 2, str(log))
+    strip = lambda e: {k: v for k, v in e.items() if k != "seconds"}  # noqa: E731
+    assert [strip(e) for e in again] == [strip(e) for e in eps]
+    assert len(log.read_text().splitlines()) == 2
+    json.loads(log.read_text().splitlines()[1])
+
+
+def test_config_validation():
+    from jaxgrasp.experiments import action_learning as X
+
+    with pytest.raises(ValueError, match="experiment"):
+        X.Config(experiment="ik-mlp")
+    with pytest.raises(ValueError, match="n_objects"):
+        X.Config(experiment="action-learning", n_objects=[1, 12])
+    with pytest.raises(ValueError, match="beta_p"):
+        X.Config(experiment="action-learning", beta_p=101)
+    with pytest.raises(ValueError, match="weights"):
+        X.Config(experiment="action-learning", weights={"nope": 1.0})
