@@ -288,7 +288,7 @@ def test_push_moves_the_obstacle_away_from_the_target_in_physics():
     hi = np.array([tx + 0.09, ty + 0.11])
     p = jg.grasp.plan_push(t0, o0, 0.018, float(obs.overlap[0]), lo, hi)
     world = pick_place.PickPlaceWorld.__new__(pick_place.PickPlaceWorld)  # physics only
-    world.cell, world.cfg, world._stroke = cell, pick_place.WorldConfig(), 0.05
+    world.cell, world.cfg = cell, pick_place.WorldConfig()
     world.push(al.Plan(np.ones(8), push={"start": np.asarray(p.start), "end": np.asarray(p.end)}))
     t1, o1 = cell.object_pose(i_t)[:2], cell.object_pose(i_o)[:2]
     gap0, gap1 = np.linalg.norm(o0 - t0), np.linalg.norm(o1 - t1)

@@ -154,6 +154,65 @@ def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progre
         return [json.loads(line) for line in f]
 
 
+def sweep(
+    cfg: Config,
+    param: str,
+    values: list,
+    *,
+    limit: int = 3,
+    n_episodes: int = 20,
+    learning: bool = True,
+    progress: bool = False,
+) -> list[dict]:
+    """Success with action learning for each value of one config key (``beta_p``, or
+    ``weights`` given as whole dicts), in the same scenes (episodes 0 .. n_episodes - 1), one
+    in-process world for all points. Returns [{"value", "k", "n", "rate", "ci95", "grasps"}]."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from tqdm.auto import tqdm
+
+    import jaxgrasp as jg
+    from jaxgrasp.learning import action_learning as al
+    from jaxgrasp.sim import clutter, pick_place
+
+    if param not in ("beta_p", "weights"):
+        raise ValueError(f"param must be 'beta_p' or 'weights', got {param!r}")
+    cell = clutter.ClutterCell(jg.robots.load(cfg.robot))
+    world = pick_place.PickPlaceWorld(cell)
+    lo, hi = cfg.n_objects
+    out = []
+    for v in values:
+        c = dataclasses.replace(cfg, **{param: v})
+        weights = al.weight_vector(c.weights or None)
+        memory, wins, grasps = al.Memory(), 0, 0
+        for i in tqdm(range(n_episodes), desc=f"{param}={v}", disable=not progress):
+            rng = np.random.default_rng(_episode_seed(c, i))
+            label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
+            r = al.run_episode(
+                world,
+                label=label,
+                episode=i,
+                cycle_limit=limit,
+                beta_p=c.beta_p,
+                learning=learning,
+                memory=memory,
+                weights=weights,
+            )
+            wins += world.target_in_bin()
+            grasps += sum(a.action.endswith("grasp") for a in r.attempts)
+        out.append(
+            {
+                "value": v,
+                "k": wins,
+                "n": n_episodes,
+                "rate": wins / n_episodes,
+                "ci95": wilson_interval(wins, n_episodes),
+                "grasps": grasps / n_episodes,
+            }
+        )
+    cell.close()
+    return out
+
+
 def _success_within(episodes: list[dict], limit: int) -> np.ndarray:
     """Ground-truth success with at most ``limit`` cycles: the target ended in the bin and the
     loop stopped by then (for runs whose loop is the same up to that cycle)."""

@@ -88,8 +88,8 @@ def knn_obstacles(
 
 
 class Push(NamedTuple):
-    """A straight push in the plane: the closed gripper descends at ``start`` [m] beside the
-    obstacle, on the target's side, and moves to ``end`` [m]."""
+    """A straight push in the plane: the pushing pad descends at ``start`` [m] beside the
+    obstacle, on the target's side, and moves to ``end`` [m] along ``direction``."""
 
     start: Float[Array, "*batch 2"]
     end: Float[Array, "*batch 2"]
@@ -104,13 +104,14 @@ def plan_push(
     overlap: Float[Array, "*batch"],
     lo: Float[Array, "2"],
     hi: Float[Array, "2"],
-    pad_half_width: float = 0.012,
+    pad_half_width: float = 0.007,
     extra: float = 0.03,
 ) -> Push:
     """Push the obstacle directly away from the target until the circles clear by ``extra``:
-    start at the obstacle's near side (its radius + the pad's half width from its centre,
-    towards the target), travel overlap + extra + the start offset, the end clipped to the
-    box [lo, hi] (the tray's inside). Coincident centres push along +x."""
+    start at the obstacle's near side (its radius + ``pad_half_width``, half the pushing pad's
+    thickness plus a clearance, from its centre, towards the target), travel overlap + extra +
+    the start offset, the end clipped to the box [lo, hi] (the tray's inside). Coincident
+    centres push along +x."""
     t = jnp.asarray(target_xy)
     o = jnp.asarray(obstacle_xy)
     d = o - t

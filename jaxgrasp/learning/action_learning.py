@@ -154,6 +154,7 @@ class Attempt:
     cause: str | None
     corrections: tuple
     indicators: tuple
+    info: dict = dataclasses.field(default_factory=dict)  # the outcome's (diagnostics)
 
 
 class Memory:
@@ -196,8 +197,10 @@ def run_episode(
 
     With ``learning`` (action learning): the plan applies the corrections the memory holds for
     this class and this episode's failures; an overlapping obstacle is pushed first and the
-    tray re-perceived; the grasp runs only if beta >= beta_p; a cycle whose beta stays below
-    beta_p ends without a grasp, and the next one looks again from a close view above the target.
+    tray re-perceived; a weak indicator (score < WEAK) adds the correction of the failure it
+    warns of (REMEDIES) and the cycle plans again; the grasp runs only if beta >= beta_p; a
+    cycle whose beta stays below beta_p ends without a grasp, and the next one looks again from
+    a close view above the target.
     Without ``learning``: every cycle perceives and grasps as planned, whatever beta is, with
     no pushes and no corrections (beta is still computed and recorded).
     """
@@ -253,7 +256,7 @@ def run_episode(
                 close_view = True
                 continue
             beta = float(assess(plan.indicators, weights))
-        if learning and beta < beta_p:
+        if learning:
             # plan again with the remedies of the weak indicators, in the same cycle
             remedies = {
                 REMEDIES[k]
@@ -297,6 +300,7 @@ def run_episode(
             None if out.verified else out.cause,
             tuple(sorted(plan.corrections)),
             tuple(plan.indicators),
+            dict(out.info),
         )
         attempts.append(rec)
         memory.record(rec)

@@ -16,7 +16,8 @@ same class in an earlier episode):
 * orientation: the best antipodal grasp of the target's contour (``jg.grasp``; centre and angle)
   instead of the snapped ellipse axis;
 * obstacle: a wider clearance in the kNN test, so that near neighbours are pushed too;
-* slip: grasp lower and move slower.
+* slip: grasp lower and move slower, on the antipodal grasp line (a slip is a poor grasp line
+  as often as a weak hold).
 
 Units: metres, radians, seconds; the world frame is the arm's base frame.
 """
@@ -59,6 +60,9 @@ class WorldConfig:
     consistency_px: float = 12.0  # stereo consistency scale of the localisation indicator
     round_eccentricity: float = 0.6  # below: orientation does not matter
     gripper_length_m: float = 0.14  # flange to the pads' centre
+    grasp_candidates: int = 16  # antipodal candidates checked for free finger placements
+    retry_exclusion_m: float = 0.008  # a new grasp differs from a failed one by this much ...
+    retry_exclusion_rad: float = 0.35  # ... or by this angle
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -102,6 +106,7 @@ class PickPlaceWorld:
         self._tray_q = cell.view_pair_q(cell.cfg.tray_center, cfg.view_height_m, cfg.baseline_m)
         self.target: int | None = None
         self.last_xy: np.ndarray | None = None
+        self._failed: list = []
         g = cell.gripper
         self._stroke = 0.5 * g.max_opening
         self._grasp_fn = jax.jit(
@@ -112,7 +117,7 @@ class PickPlaceWorld:
                 mu=cfg.mu,
                 gripper_width=g.max_opening - 0.01,
                 pad_length=2 * g.pad_half[0],
-                top_k=1,
+                top_k=cfg.grasp_candidates,
             )
         )
         self._flange = cell.chain.flange()
@@ -130,6 +135,7 @@ class PickPlaceWorld:
     def new_episode(self, rng: np.random.Generator, n_objects: int) -> str:
         self.target = self.cell.reset(rng, n_objects)
         self.last_xy = None
+        self._failed = []  # (xy, closing direction yaw) of this episode's failed grasps
         return self.target_label
 
     def target_in_bin(self) -> bool:
@@ -228,13 +234,29 @@ class PickPlaceWorld:
         score = float(g.score[0, 0])
         ind["grasp_quality"] = float(np.clip(score, 0.0, 1.0)) if np.isfinite(score) else 0.0
         round_ = mom.eccentricity < cfg.round_eccentricity
-        if "orientation" in corrections and bool(g.valid[0, 0]):
-            # antipodal grasp in pixels: line p1 -> p2 is the closing direction
-            c_px = np.asarray(g.center[0, 0]) / m_per_px
-            close_dir = float(g.angle[0, 0])
-            uv = c_px
+        antipodal = bool({"orientation", "slip", "obstacle"} & corrections)
+        others_mask = np.zeros_like(det.mask)
+        for d in per["detections"]:
+            if d is not det:
+                others_mask |= d.mask
+        pick = None
+        if antipodal:
+            # world xy of each candidate's centre, to skip grasps that failed this episode
+            n_c = g.score.shape[1]
+            c_uv = np.asarray(g.center[0]) / m_per_px
+            c_xy = [
+                P.camera_to_base(
+                    cam.backproject(c_uv[k], np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+                )[:2]
+                for k in range(n_c)
+            ]
+            pick = self._free_candidate(g, m_per_px, others_mask, c_xy, T_bc)
+        width = None
+        if pick is not None:
+            # the antipodal grasp in pixels whose finger placements are free of other objects
+            c_px, close_dir, width = pick
             p_base = P.camera_to_base(
-                cam.backproject(uv, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+                cam.backproject(c_px, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
             )
             ind["orientation_certainty"] = 1.0
         else:
@@ -243,9 +265,10 @@ class PickPlaceWorld:
             off = abs(np.rad2deg(mom.theta) - np.rad2deg(_snap(mom.theta)))
             ind["orientation_certainty"] = 1.0 if round_ else float(1.0 - off / 22.5)
         # opening: the region's extent along the closing direction, plus clearance
-        yy, xx = np.nonzero(det.mask)
-        proj = (xx - xx.mean()) * np.cos(close_dir) + (yy - yy.mean()) * np.sin(close_dir)
-        width = float((proj.max() - proj.min() + 1) * m_per_px)
+        if width is None:
+            yy, xx = np.nonzero(det.mask)
+            proj = (xx - xx.mean()) * np.cos(close_dir) + (yy - yy.mean()) * np.sin(close_dir)
+            width = float((proj.max() - proj.min() + 1) * m_per_px)
         opening = min(width + cfg.grasp_clearance_m, cell.gripper.max_opening)
         # the gripper's y axis (its closing direction) along close_dir, in the world
         yaw = _yaw_of_image_dir(T_bc[:3, :3], close_dir) - np.pi / 2
@@ -315,8 +338,57 @@ class PickPlaceWorld:
             grasp=grasp,
             push=push,
             corrections=corrections,
-            info={"close_view": per["close"], "z_top": z_top},
+            info={
+                "close_view": per["close"],
+                "z_top": z_top,
+                "truth_xy": [float(v) for v in cell.object_pose(self.target)[:2]],
+            },
         )
+
+    def _free_candidate(self, g, m_per_px: float, others: np.ndarray, centres_xy, T_bc):
+        """The best valid antipodal candidate whose two finger pads, at the opening they
+        descend with, land on no other object's pixels (fewest such pixels if none is free),
+        skipping candidates within ``retry_exclusion`` of a grasp that failed this episode
+        (reflection: do not repeat a failed grasp). Returns (centre uv [px], closing direction
+        [rad, image], width [m]) or None."""
+        import cv2
+
+        cfg, gr = self.cfg, self.cell.gripper
+        best, best_hits = None, None
+        pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
+        pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
+        for k in range(g.score.shape[1]):
+            if not bool(g.valid[0, k]):
+                break
+            p1 = np.asarray(g.p1[0, k]) / m_per_px
+            p2 = np.asarray(g.p2[0, k]) / m_per_px
+            w_m = float(g.width[0, k])
+            u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
+            yaw_k = _yaw_of_image_dir(T_bc[:3, :3], float(np.arctan2(u[1], u[0])))
+            if any(
+                np.linalg.norm(centres_xy[k] - f_xy) < cfg.retry_exclusion_m
+                and abs((yaw_k - f_yaw + np.pi / 2) % np.pi - np.pi / 2) < cfg.retry_exclusion_rad
+                for f_xy, f_yaw in self._failed
+            ):
+                continue
+            v = np.array([-u[1], u[0]])
+            c = 0.5 * (p1 + p2)
+            half_open = 0.5 * (w_m + cfg.grasp_clearance_m) / m_per_px
+            hits = 0
+            for sgn in (-1.0, 1.0):
+                inner = c + sgn * u * half_open
+                outer = inner + sgn * u * pad_t
+                poly = np.array(
+                    [inner + v * pad_l, inner - v * pad_l, outer - v * pad_l, outer + v * pad_l]
+                )
+                m = np.zeros(others.shape, np.uint8)
+                cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
+                hits += int((m.astype(bool) & others).sum())
+            if best_hits is None or hits < best_hits:
+                best, best_hits = (c, float(np.arctan2(u[1], u[0])), w_m), hits
+            if hits == 0:
+                break
+        return best
 
     def _reachable(self, xy, z_pad: float, yaw: float) -> bool:
         """Whether the arm's flange reaches the grasp pose, pointing down, ``gripper_length``
@@ -327,19 +399,25 @@ class PickPlaceWorld:
 
     # --- acting ------------------------------------------------------------------------------
     def push(self, plan: al.Plan) -> None:
-        """The closed gripper descends beside the obstacle, on the target's side, and slides it
-        away along the line from the target (``jg.grasp.plan_push``)."""
+        """One finger pushes: the open gripper, its closing axis along the push, lowers its
+        rear pad into the gap beside the obstacle on the target's side (``plan_push``'s start)
+        and slides the obstacle away from the target; the front pad travels ahead of it. The
+        closed jaw would be two pads thick, too thick for the gaps of a cluttered tray."""
         cfg, g = self.cfg, self.cell.gripper
-        (sx, sy), (ex, ey) = plan.push["start"], plan.push["end"]
-        yaw = float(np.arctan2(ey - sy, ex - sx))  # pads' broad side faces the push
-        closed = self._stroke
+        start, end = np.asarray(plan.push["start"]), np.asarray(plan.push["end"])
+        u = end - start
+        u = u / max(np.linalg.norm(u), 1e-9)
+        yaw = float(np.arctan2(u[1], u[0])) - np.pi / 2  # gripper y axis along the push
+        # the rear pad (finger_r, at -y) on the start point: the gripper centre is ahead of it
+        ahead = u * (0.5 * g.max_opening + g.pad_half[1])
+        (sx, sy), (ex, ey) = start + ahead, end + ahead
         z = g.pad_half[2] + 0.004
         self.cell.execute(
-            (sx, sy, cfg.approach_z_m, yaw, closed),
+            (sx, sy, cfg.approach_z_m, yaw, 0.0),
             [
-                clutter.Segment((sx, sy, z, yaw, closed), 0.5),
-                clutter.Segment((ex, ey, z, yaw, closed), 0.8),
-                clutter.Segment((ex, ey, cfg.approach_z_m, yaw, closed), 0.4),
+                clutter.Segment((sx, sy, z, yaw, 0.0), 0.5),
+                clutter.Segment((ex, ey, z, yaw, 0.0), 0.8),
+                clutter.Segment((ex, ey, cfg.approach_z_m, yaw, 0.0), 0.4),
             ],
         )
 
@@ -378,9 +456,13 @@ class PickPlaceWorld:
             "opening_lift": o_lift,
             "opening_carry": o_carry,
             "in_bin": self.target_in_bin(),
+            # ground truth, for diagnostics only (the loop never reads it)
+            "truth_xy": plan.info["truth_xy"],
+            "planned_xy": [float(x), float(y)],
         }
         if o_carry > held and not still_there:
             return al.Outcome(True, None, info)
+        self._failed.append((np.array([x, y]), yaw + np.pi / 2))
         if o_close <= held:
             cause = "position"  # the jaws closed on nothing
         elif (
