@@ -295,9 +295,6 @@ def cell_mjcf(
         f'<default><geom friction="{f!r} 0.01 0.001"/><default class="robot">',
         1,
     )
-    # elliptic friction cones and a high impratio: MuJoCo's advice for grasping (soft contacts
-    # otherwise let a held object creep out of the fingers under its weight)
-    xml = xml.replace("<option ", '<option cone="elliptic" impratio="10" ', 1)
     return xml.replace("</mujoco>", actuators + "</mujoco>")
 
 

@@ -250,7 +250,8 @@ class PickPlaceWorld:
                 )[:2]
                 for k in range(n_c)
             ]
-            pick = self._free_candidate(g, m_per_px, others_mask, c_xy, T_bc)
+            centroid = np.array(mom.centroid) if "slip" in corrections else None
+            pick = self._free_candidate(g, m_per_px, others_mask, c_xy, T_bc, centroid)
         width = None
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
@@ -345,16 +346,20 @@ class PickPlaceWorld:
             },
         )
 
-    def _free_candidate(self, g, m_per_px: float, others: np.ndarray, centres_xy, T_bc):
+    def _free_candidate(
+        self, g, m_per_px: float, others: np.ndarray, centres_xy, T_bc, centroid=None
+    ):
         """The best valid antipodal candidate whose two finger pads, at the opening they
         descend with, land on no other object's pixels (fewest such pixels if none is free),
         skipping candidates within ``retry_exclusion`` of a grasp that failed this episode
-        (reflection: do not repeat a failed grasp). Returns (centre uv [px], closing direction
-        [rad, image], width [m]) or None."""
+        (reflection: do not repeat a failed grasp). With ``centroid`` (uv [px]; the slip
+        correction) the free candidate nearest to it wins instead of the best-scored one: less
+        torque about the jaws. Returns (centre uv [px], closing direction [rad, image],
+        width [m]) or None."""
         import cv2
 
         cfg, gr = self.cfg, self.cell.gripper
-        best, best_hits = None, None
+        best, best_key = None, None
         pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
         pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
         for k in range(g.score.shape[1]):
@@ -384,10 +389,11 @@ class PickPlaceWorld:
                 m = np.zeros(others.shape, np.uint8)
                 cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
                 hits += int((m.astype(bool) & others).sum())
-            if best_hits is None or hits < best_hits:
-                best, best_hits = (c, float(np.arctan2(u[1], u[0])), w_m), hits
-            if hits == 0:
-                break
+            key = (hits, 0.0 if centroid is None else float(np.linalg.norm(c - centroid)))
+            if best_key is None or key < best_key:
+                best, best_key = (c, float(np.arctan2(u[1], u[0])), w_m), key
+            if hits == 0 and centroid is None:
+                break  # candidates come best-scored first
         return best
 
     def _reachable(self, xy, z_pad: float, yaw: float) -> bool:
