@@ -27,7 +27,7 @@ from jaxgrasp.learning import action_learning as al
 
 EPISODES = int(os.environ.get("JAXGRASP_SWEEP_EPISODES", "20"))
 base = config.load(CONFIG_DIR / "action_learning.yaml", exp.Config, [])
-beta_ps = [0.0, 50.0, 60.0, 70.0, 80.0, 90.0]
+beta_ps = [0.0, 60.0, 70.0, 85.0]
 by_beta = exp.sweep(base, "beta_p", beta_ps, n_episodes=EPISODES)
 for r in by_beta:
     print(
@@ -39,7 +39,6 @@ for r in by_beta:
 weightings = {
     "default": dict(al.DEFAULT_WEIGHTS),
     "equal": dict.fromkeys(al.INDICATORS, 1.0),
-    "perception only": {k: (1.0 if k in al.INDICATORS[:4] else 0.0) for k in al.INDICATORS},
     "clutter heavy": {**dict.fromkeys(al.INDICATORS, 5.0), "obstacle_clearance": 65.0},
 }
 by_w = exp.sweep(base, "weights", list(weightings.values()), n_episodes=EPISODES)

@@ -83,6 +83,37 @@ def _episode_seed(cfg: Config, i: int) -> int:
     return cfg.seeds[0] * 1_000_003 + i
 
 
+def _world(cfg: Config):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import jaxgrasp as jg
+    from jaxgrasp.sim import clutter, pick_place
+
+    return pick_place.PickPlaceWorld(clutter.ClutterCell(jg.robots.load(cfg.robot)))
+
+
+def _play(world, cfg: Config, i: int, learning: bool, limit: int, memory, weights) -> dict:
+    """Episode i (its scene from its own seed) through the loop -> its log record."""
+    from jaxgrasp.learning import action_learning as al
+
+    lo, hi = cfg.n_objects
+    rng = np.random.default_rng(_episode_seed(cfg, i))
+    label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
+    t0 = time.perf_counter()
+    r = al.run_episode(world, label=label, episode=i, cycle_limit=limit, beta_p=cfg.beta_p,
+                       learning=learning, memory=memory, weights=weights)  # fmt: skip
+    return {
+        "episode": i,
+        "label": label,
+        "n_objects": len(world.cell.active),
+        "verified": r.success,
+        "success": world.target_in_bin(),
+        "cycles": r.cycles,
+        "success_cycle": r.success_cycle,
+        "seconds": time.perf_counter() - t0,
+        "attempts": [common._plain(dataclasses.asdict(a)) for a in r.attempts],
+    }
+
+
 def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progress: bool = False):
     """Run (or resume) one condition; each finished episode is appended to ``log_path`` (JSON
     lines), so a killed run resumes where it stopped: the memory is rebuilt from the logged
@@ -90,9 +121,7 @@ def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progre
     os.environ.setdefault("MUJOCO_GL", "egl")
     from tqdm.auto import tqdm
 
-    import jaxgrasp as jg
     from jaxgrasp.learning import action_learning as al
-    from jaxgrasp.sim import clutter, pick_place
 
     done = []
     if os.path.exists(log_path):
@@ -107,49 +136,20 @@ def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progre
         for a in ep["attempts"]:
             memory.record(al.Attempt(**a))
     weights = al.weight_vector(cfg.weights or None)
-    cell = clutter.ClutterCell(jg.robots.load(cfg.robot))
-    world = pick_place.PickPlaceWorld(cell)
-    lo, hi = cfg.n_objects
+    world = _world(cfg)
     # rewrite the good lines, so that a partial last line is gone before appending
     with open(log_path, "w") as f:
         for ep in done:
             f.write(json.dumps(ep) + "\n")
     name = f"{'with' if learning else 'without'} AL, limit {limit}"
+    todo = range(len(done), cfg.n_episodes)
+    bar = tqdm(todo, desc=name, disable=not progress, initial=len(done), total=cfg.n_episodes)
     with open(log_path, "a") as f:
-        for i in tqdm(
-            range(len(done), cfg.n_episodes),
-            desc=name,
-            disable=not progress,
-            initial=len(done),
-            total=cfg.n_episodes,
-        ):
-            rng = np.random.default_rng(_episode_seed(cfg, i))
-            label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
-            t0 = time.perf_counter()
-            r = al.run_episode(
-                world,
-                label=label,
-                episode=i,
-                cycle_limit=limit,
-                beta_p=cfg.beta_p,
-                learning=learning,
-                memory=memory,
-                weights=weights,
-            )
-            rec = {
-                "episode": i,
-                "label": label,
-                "n_objects": len(cell.active),
-                "verified": r.success,
-                "success": world.target_in_bin(),
-                "cycles": r.cycles,
-                "success_cycle": r.success_cycle,
-                "seconds": time.perf_counter() - t0,
-                "attempts": [common._plain(dataclasses.asdict(a)) for a in r.attempts],
-            }
+        for i in bar:
+            rec = _play(world, cfg, i, learning, limit, memory, weights)
             f.write(json.dumps(common._plain(rec)) + "\n")
             f.flush()
-    cell.close()
+    world.cell.close()
     with open(log_path) as f:
         return [json.loads(line) for line in f]
 
@@ -170,46 +170,26 @@ def sweep(
     os.environ.setdefault("MUJOCO_GL", "egl")
     from tqdm.auto import tqdm
 
-    import jaxgrasp as jg
     from jaxgrasp.learning import action_learning as al
-    from jaxgrasp.sim import clutter, pick_place
 
     if param not in ("beta_p", "weights"):
         raise ValueError(f"param must be 'beta_p' or 'weights', got {param!r}")
-    cell = clutter.ClutterCell(jg.robots.load(cfg.robot))
-    world = pick_place.PickPlaceWorld(cell)
-    lo, hi = cfg.n_objects
+    world = _world(cfg)
     out = []
     for v in values:
         c = dataclasses.replace(cfg, **{param: v})
         weights = al.weight_vector(c.weights or None)
-        memory, wins, grasps = al.Memory(), 0, 0
-        for i in tqdm(range(n_episodes), desc=f"{param}={v}", disable=not progress):
-            rng = np.random.default_rng(_episode_seed(c, i))
-            label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
-            r = al.run_episode(
-                world,
-                label=label,
-                episode=i,
-                cycle_limit=limit,
-                beta_p=c.beta_p,
-                learning=learning,
-                memory=memory,
-                weights=weights,
-            )
-            wins += world.target_in_bin()
-            grasps += sum(a.action.endswith("grasp") for a in r.attempts)
-        out.append(
-            {
-                "value": v,
-                "k": wins,
-                "n": n_episodes,
-                "rate": wins / n_episodes,
-                "ci95": wilson_interval(wins, n_episodes),
-                "grasps": grasps / n_episodes,
-            }
-        )
-    cell.close()
+        memory = al.Memory()
+        recs = [
+            _play(world, c, i, learning, limit, memory, weights)
+            for i in tqdm(range(n_episodes), desc=f"{param}={v}", disable=not progress)
+        ]
+        wins = sum(r["success"] for r in recs)
+        grasps = sum(a["action"].endswith("grasp") for r in recs for a in r["attempts"])
+        ci = wilson_interval(wins, n_episodes)
+        out.append({"value": v, "k": wins, "n": n_episodes, "rate": wins / n_episodes,
+                    "ci95": ci, "grasps": grasps / n_episodes})  # fmt: skip
+    world.cell.close()
     return out
 
 

@@ -213,24 +213,22 @@ def run_episode(
     failures: set[str] = set()  # causes of this episode's failed grasps
     close_view = False
     for cycle in range(1, cycle_limit + 1):
+
+        def record(beta, action, verified, cause, plan=None, info=None, cycle=cycle):
+            used = plan.corrections if plan is not None else corrections  # noqa: B023 (latest)
+            rec = Attempt(
+                episode, cycle, label, beta, beta_p, action, verified, cause,
+                tuple(sorted(used)), tuple(plan.indicators) if plan is not None else (),
+                dict(info or {}),
+            )  # fmt: skip
+            attempts.append(rec)
+            memory.record(rec)
+
         corrections = (memory.learned(label) | frozenset(this_episode)) if learning else frozenset()
         plan = world.plan(corrections, frozenset(failures), close_view=close_view)
         action = "none"
         if plan is None:
-            rec = Attempt(
-                episode,
-                cycle,
-                label,
-                0.0,
-                beta_p,
-                action,
-                False,
-                "not_detected",
-                tuple(sorted(corrections)),
-                (),
-            )
-            attempts.append(rec)
-            memory.record(rec)
+            record(0.0, action, False, "not_detected")
             close_view = learning
             continue
         beta = float(assess(plan.indicators, weights))
@@ -239,20 +237,7 @@ def run_episode(
             action = "push"
             plan = world.plan(corrections, frozenset(failures), close_view=close_view)
             if plan is None:
-                rec = Attempt(
-                    episode,
-                    cycle,
-                    label,
-                    beta,
-                    beta_p,
-                    action,
-                    False,
-                    "not_detected",
-                    tuple(sorted(corrections)),
-                    (),
-                )
-                attempts.append(rec)
-                memory.record(rec)
+                record(beta, action, False, "not_detected")
                 close_view = True
                 continue
             beta = float(assess(plan.indicators, weights))
@@ -271,39 +256,12 @@ def run_episode(
                     plan, action = again, ("push+replan" if action == "push" else "replan")
                     beta = float(assess(plan.indicators, weights))
         if learning and beta < beta_p:
-            rec = Attempt(
-                episode,
-                cycle,
-                label,
-                beta,
-                beta_p,
-                action if action != "none" else "look",
-                False,
-                None,
-                tuple(sorted(plan.corrections)),
-                tuple(plan.indicators),
-            )
-            attempts.append(rec)
-            memory.record(rec)
+            record(beta, action if action != "none" else "look", False, None, plan)
             close_view = True
             continue
         out = world.grasp(plan)
         action = "grasp" if action == "none" else action + "+grasp"
-        rec = Attempt(
-            episode,
-            cycle,
-            label,
-            beta,
-            beta_p,
-            action,
-            out.verified,
-            None if out.verified else out.cause,
-            tuple(sorted(plan.corrections)),
-            tuple(plan.indicators),
-            dict(out.info),
-        )
-        attempts.append(rec)
-        memory.record(rec)
+        record(beta, action, out.verified, None if out.verified else out.cause, plan, out.info)
         if out.verified:
             return EpisodeResult(True, cycle, cycle, attempts)
         if out.cause is not None:
