@@ -11,5 +11,6 @@ cycle_limits: [2, 3]
 beta_p: 65.0
 weights: {}
 workers: 2
+ablation: true
 seeds: [0]
 quick: ["n_episodes=4"]

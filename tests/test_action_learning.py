@@ -197,6 +197,24 @@ def test_reflection_corrects_the_cause_and_memory_carries_it():
     assert all(p[0] == frozenset() for p in w4.plans)
 
 
+def test_fixed_corrections_without_learning():
+    # the ablation: every plan corrected from the first cycle, but no gate, pushes or memory
+    w = FakeWorld(scores=0.2, succeed_from=2, push={"start": 0})
+    fixed = frozenset({"position", "slip"})
+    r = al.run_episode(
+        w,
+        label="beam",
+        episode=0,
+        cycle_limit=3,
+        beta_p=65.0,
+        learning=False,
+        memory=al.Memory(),
+        fixed_corrections=fixed,
+    )
+    assert r.success and w.grasps == 2 and w.pushes == 0
+    assert all(p[0] == fixed for p in w.plans)
+
+
 def test_obstacles_are_pushed_only_with_learning():
     w = FakeWorld(push={"start": 0})
     r = _run(w, learning=True)
@@ -312,7 +330,7 @@ def test_episodes_end_to_end_and_resume(tmp_path):
 
     cfg = X.Config(experiment="action-learning", n_episodes=2, n_objects=[4, 5], workers=1)
     log = tmp_path / "a.jsonl"
-    eps = X.run_condition(cfg, True, 2, str(log))
+    eps = X.run_condition(cfg, "al", 2, str(log))
     assert len(eps) == 2
     for e in eps:
         assert 1 <= e["cycles"] <= 2 and len(e["attempts"]) == e["cycles"]
@@ -323,7 +341,7 @@ def test_episodes_end_to_end_and_resume(tmp_path):
     # kill after the first episode, mid-way through writing the second line
     lines = log.read_text().splitlines()
     log.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
-    again = X.run_condition(cfg, True, 2, str(log))
+    again = X.run_condition(cfg, "al", 2, str(log))
     strip = lambda e: {k: v for k, v in e.items() if k != "seconds"}  # noqa: E731
     assert [strip(e) for e in again] == [strip(e) for e in eps]
     assert len(log.read_text().splitlines()) == 2

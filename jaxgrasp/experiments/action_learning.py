@@ -14,7 +14,10 @@ Conditions, in the same scenes (episode i has the same seed in every condition):
 action learning (every cycle perceives and grasps as paper A's plan, whatever beta is) and with
 it (``jaxgrasp.learning.action_learning``), at cycle limits 2 and 3. Without learning a run at
 limit 3 also gives limit 2 (the first two cycles are the same); with learning each limit runs
-on its own, since the memory of one episode shapes the next.
+on its own, since the memory of one episode shapes the next. An ablation separates the loop
+from the better grasps it can fall back on: paper A's plan with every correction applied from
+the first cycle (close view, collision-free antipodal grasp, lower and slower), no gate, no
+pushes, no memory.
 """
 
 from __future__ import annotations
@@ -48,6 +51,9 @@ class Config:
     beta_p: float = 65.0  # paper A: 60 and 70
     weights: dict = dataclasses.field(default_factory=dict)  # {} = the module's defaults
     workers: int = 2  # processes (one condition each)
+    # also run the ablation: paper A's plan with every correction from the first cycle (the
+    # antipodal, collision-free grasp, close view, ...) but no gate, pushes or memory
+    ablation: bool = True
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -73,10 +79,23 @@ class Config:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
 
 
-def _conditions(cfg: Config) -> list[tuple[bool, int]]:
-    """(learning, cycle limit) runs: one run without learning at the largest limit, one with
-    learning per limit."""
-    return [(False, max(cfg.cycle_limits))] + [(True, c) for c in sorted(cfg.cycle_limits)]
+MODES = {  # condition -> (learning, corrections fixed from the first cycle), report tag
+    "plain": (False, frozenset(), "without"),
+    "al": (True, frozenset(), "with"),
+    "refined": (False, frozenset({"position", "orientation", "obstacle", "slip"}), "refined"),
+}
+
+
+def _conditions(cfg: Config) -> list[tuple[str, int]]:
+    """(mode, cycle limit) runs: without learning at the largest limit, with learning per
+    limit, and (``ablation``) the refined planner without the loop at the largest limit."""
+    top = max(cfg.cycle_limits)
+    conds = [("plain", top)] + [("al", c) for c in sorted(cfg.cycle_limits)]
+    return conds + ([("refined", top)] if cfg.ablation else [])
+
+
+def _tag(c: tuple[str, int]) -> str:
+    return f"{MODES[c[0]][2]}_limit{c[1]}"
 
 
 def _episode_seed(cfg: Config, i: int) -> int:
@@ -91,7 +110,7 @@ def _world(cfg: Config):
     return pick_place.PickPlaceWorld(clutter.ClutterCell(jg.robots.load(cfg.robot)))
 
 
-def _play(world, cfg: Config, i: int, learning: bool, limit: int, memory, weights) -> dict:
+def _play(world, cfg: Config, i: int, mode: str, limit: int, memory, weights) -> dict:
     """Episode i (its scene from its own seed) through the loop -> its log record."""
     from jaxgrasp.learning import action_learning as al
 
@@ -99,8 +118,10 @@ def _play(world, cfg: Config, i: int, learning: bool, limit: int, memory, weight
     rng = np.random.default_rng(_episode_seed(cfg, i))
     label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
     t0 = time.perf_counter()
+    learning, fixed, _ = MODES[mode]
     r = al.run_episode(world, label=label, episode=i, cycle_limit=limit, beta_p=cfg.beta_p,
-                       learning=learning, memory=memory, weights=weights)  # fmt: skip
+                       learning=learning, memory=memory, weights=weights,
+                       fixed_corrections=fixed)  # fmt: skip
     return {
         "episode": i,
         "label": label,
@@ -114,7 +135,7 @@ def _play(world, cfg: Config, i: int, learning: bool, limit: int, memory, weight
     }
 
 
-def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progress: bool = False):
+def run_condition(cfg: Config, mode: str, limit: int, log_path: str, progress: bool = False):
     """Run (or resume) one condition; each finished episode is appended to ``log_path`` (JSON
     lines), so a killed run resumes where it stopped: the memory is rebuilt from the logged
     attempts and the remaining episodes run as they would have."""
@@ -141,12 +162,14 @@ def run_condition(cfg: Config, learning: bool, limit: int, log_path: str, progre
     with open(log_path, "w") as f:
         for ep in done:
             f.write(json.dumps(ep) + "\n")
-    name = f"{'with' if learning else 'without'} AL, limit {limit}"
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    name = f"{MODES[mode][2]}, limit {limit}"
     todo = range(len(done), cfg.n_episodes)
     bar = tqdm(todo, desc=name, disable=not progress, initial=len(done), total=cfg.n_episodes)
     with open(log_path, "a") as f:
         for i in bar:
-            rec = _play(world, cfg, i, learning, limit, memory, weights)
+            rec = _play(world, cfg, i, mode, limit, memory, weights)
             f.write(json.dumps(common._plain(rec)) + "\n")
             f.flush()
     world.cell.close()
@@ -181,7 +204,7 @@ def sweep(
         weights = al.weight_vector(c.weights or None)
         memory = al.Memory()
         recs = [
-            _play(world, c, i, learning, limit, memory, weights)
+            _play(world, c, i, "al" if learning else "plain", limit, memory, weights)
             for i in tqdm(range(n_episodes), desc=f"{param}={v}", disable=not progress)
         ]
         wins = sum(r["success"] for r in recs)
@@ -213,7 +236,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     conds = _conditions(cfg)
-    logs = {c: str(out / f"episodes_{'al' if c[0] else 'plain'}_limit{c[1]}.jsonl") for c in conds}
+    logs = {c: str(out / f"episodes_{c[0]}_limit{c[1]}.jsonl") for c in conds}
     if cfg.workers == 1 or len(conds) == 1:
         runs = {c: run_condition(cfg, *c, logs[c], progress) for c in conds}
     else:
@@ -228,7 +251,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     rows, summary = [], {}
     for limit in sorted(cfg.cycle_limits):
         s_plain = _success_within(plain, limit)
-        s_al = _success_within(runs[(True, limit)], limit)
+        s_al = _success_within(runs[("al", limit)], limit)
         n = len(s_al)
         for learning, s in ((False, s_plain), (True, s_al)):
             k = int(s.sum())
@@ -253,7 +276,23 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         p = _two_proportion_p(int(s_al.sum()), n, int(s_plain.sum()), len(s_plain))
         rows.append(common.row(f"gain p-value (Fisher exact), limit {limit}", "", None, p))
         summary[f"p_value_limit{limit}"] = p
-    al_max = runs[(True, max(cfg.cycle_limits))]
+    top = max(cfg.cycle_limits)
+    al_max = runs[("al", top)]
+    if ("refined", top) in runs:
+        s_ref = _success_within(runs[("refined", top)], top)
+        k = int(s_ref.sum())
+        lo, hi = wilson_interval(k, len(s_ref))
+        rows.append(common.row(f"ablation: refined planner without action learning, limit {top}",
+                               "fraction", None, k / len(s_ref)))  # fmt: skip
+        rows.append(common.row(f"  95% CI low (refined, limit {top})", "fraction", None, lo))
+        rows.append(common.row(f"  95% CI high (refined, limit {top})", "fraction", None, hi))
+        summary[f"refined_limit{top}"] = {"k": k, "n": len(s_ref), "rate": k / len(s_ref),
+                                          "ci95": [lo, hi]}  # fmt: skip
+        s_al_top = _success_within(al_max, top)
+        p = _two_proportion_p(int(s_al_top.sum()), len(s_al_top), k, len(s_ref))
+        rows.append(common.row(f"action learning vs refined planner p-value, limit {top}", "",
+                               None, p))  # fmt: skip
+        summary[f"p_value_al_vs_refined_limit{top}"] = p
     cycles = np.array([e["cycles"] for e in al_max])
     rows.append(
         common.row(
@@ -282,13 +321,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             for a in e["attempts"]:
                 if a["cause"] is not None:
                     cnt[a["cause"]] = cnt.get(a["cause"], 0) + 1
-        causes[f"{'with' if c[0] else 'without'}_limit{c[1]}"] = cnt
-    betas = {
-        f"{'with' if c[0] else 'without'}_limit{c[1]}": [
-            a["beta"] for e in runs[c] for a in e["attempts"]
-        ]
-        for c in conds
-    }
+        causes[_tag(c)] = cnt
+    betas = {_tag(c): [a["beta"] for e in runs[c] for a in e["attempts"]] for c in conds}
     figures = _figures(out, cfg, runs, conds, betas)
     per_class = {}
     for e in al_max:
@@ -309,10 +343,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             "failure_causes": causes,
             "per_class_success_with_al": {k: float(np.mean(v)) for k, v in per_class.items()},
             "seconds_per_episode": {
-                f"{'with' if c[0] else 'without'}_limit{c[1]}": float(
-                    np.mean([e["seconds"] for e in runs[c]])
-                )
-                for c in conds
+                _tag(c): float(np.mean([e["seconds"] for e in runs[c]])) for c in conds
             },
             "figures": figures,
             "episode_logs": [Path(v).name for v in logs.values()],
@@ -356,7 +387,7 @@ def _figures(out: Path, cfg: Config, runs, conds, betas) -> list[str]:
             limits[: len(rate)],
             rate,
             "o-",
-            label=f"{'with' if c[0] else 'without'} AL (limit {c[1]})",
+            label=_tag(c),
         )
     for (learning, limit), p in PAPER.items():
         ax.plot([limit], [p], "x", color="C3" if learning else "C7", ms=9)
@@ -376,7 +407,7 @@ def _figures(out: Path, cfg: Config, runs, conds, betas) -> list[str]:
         ax.plot(
             np.arange(w, len(s) + 1),
             roll,
-            label=f"{'with' if c[0] else 'without'} AL (limit {c[1]})",
+            label=_tag(c),
         )
     ax.set_xlabel("episode")
     ax.set_ylabel("success rate (rolling mean)")

@@ -192,6 +192,7 @@ def run_episode(
     learning: bool,
     memory: Memory,
     weights: np.ndarray | None = None,
+    fixed_corrections: frozenset = frozenset(),
 ) -> EpisodeResult:
     """The cycles of one episode.
 
@@ -202,7 +203,8 @@ def run_episode(
     cycle whose beta stays below beta_p ends without a grasp, and the next one looks again from
     a close view above the target.
     Without ``learning``: every cycle perceives and grasps as planned, whatever beta is, with
-    no pushes and no corrections (beta is still computed and recorded).
+    no pushes and only ``fixed_corrections`` (default none; all of CAUSES gives the ablation
+    "the refined planner without the loop"); beta is still computed and recorded.
     """
     if cycle_limit < 1:
         raise ValueError(f"cycle_limit must be >= 1, got {cycle_limit}")
@@ -224,7 +226,10 @@ def run_episode(
             attempts.append(rec)
             memory.record(rec)
 
-        corrections = (memory.learned(label) | frozenset(this_episode)) if learning else frozenset()
+        if learning:
+            corrections = memory.learned(label) | frozenset(this_episode)
+        else:
+            corrections = frozenset(fixed_corrections)
         plan = world.plan(corrections, frozenset(failures), close_view=close_view)
         action = "none"
         if plan is None:
