@@ -366,15 +366,17 @@ def _figures(out: Path, cfg: Config, runs, conds, betas) -> list[str]:
     # Fig. 17: distribution of beta over attempts, with beta_p, and normal fits
     fig, ax = plt.subplots(figsize=(6, 4))
     xs = np.linspace(0, 100, 400)
-    for key, b in betas.items():
+    for k, (key, b) in enumerate(betas.items()):
         b = np.asarray(b, float)
         if b.size < 2:
             continue
-        ax.hist(b, bins=40, range=(0, 100), density=True, alpha=0.35, label=f"beta, {key}")
+        col = f"C{k}"
+        ax.hist(b, bins=40, range=(0, 100), density=True, alpha=0.3, color=col, label=key)
         mu, sd = b.mean(), max(b.std(), 1e-6)
-        ax.plot(xs, np.exp(-0.5 * ((xs - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)))
+        pdf = np.exp(-0.5 * ((xs - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi))
+        ax.plot(xs, pdf, color=col, label=f"normal fit: {mu:.0f} +- {sd:.0f}")
     ax.axvline(cfg.beta_p, color="k", ls="--", label=f"beta_p = {cfg.beta_p:g}")
-    ax.set_xlabel("environment assessment beta")
+    ax.set_xlabel("environment assessment beta (attempts that saw the target)")
     ax.set_ylabel("density")
     ax.legend(fontsize=7)
     names.append(common.save_png(fig, out, "fig17_beta_pdf.png"))
