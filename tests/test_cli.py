@@ -13,6 +13,8 @@ def test_help_on_every_subcommand():
         ["info", "--help"],
         ["bench", "--help"],
         ["bench", "kinematics", "--help"],
+        ["bench", "grasp", "--help"],
+        ["reproduce", "--help"],
     ):
         out = subprocess.run(
             [sys.executable, "-m", "jaxgrasp.cli", *argv], capture_output=True, text=True
@@ -58,6 +60,8 @@ def test_bad_arguments():
     with pytest.raises(SystemExit):
         cli.main(["bench", "kinematics", "--fk-batches", "ten"])
     assert cli.main(["bench", "kinematics", "--robot", "kuka"]) == 2
+    with pytest.raises(SystemExit, match="--trial-batch"):
+        cli.main(["bench", "grasp", "--trial-batch", "0"])
 
 
 def _tiny_reproduce_args(out, *more):
