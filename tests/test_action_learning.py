@@ -5,6 +5,7 @@ localisation on synthetic images, a push in physics, and whole episodes (resumab
 import json
 
 import cv2
+import jax
 import numpy as np
 import pytest
 
@@ -81,6 +82,15 @@ def test_plan_push_geometry():
     assert float(clipped.end[1]) == pytest.approx(0.06)
     same = jg.grasp.plan_push(np.zeros(2), np.zeros(2), 0.02, 0.05, lo, hi)
     np.testing.assert_allclose(same.direction, [1, 0])  # coincident centres: a defined push
+    with pytest.raises(ValueError, match="finite"):
+        jg.grasp.plan_push(np.array([np.nan, 0.0]), np.zeros(2), 0.02, 0.05, lo, hi)
+    with pytest.raises(ValueError, match="lo must be <= hi"):
+        jg.grasp.plan_push(np.zeros(2), np.ones(2), 0.02, 0.05, hi, lo)
+    with pytest.raises(ValueError, match=r"\(\.\.\., 2\)"):
+        jg.grasp.plan_push(np.zeros(3), np.ones(2), 0.02, 0.05, lo, hi)
+    # under an outer jit (shapes checked, values traced) it gives the same push
+    jitted = jax.jit(jg.grasp.plan_push)(np.zeros(2), np.zeros(2), 0.02, 0.05, lo, hi)
+    np.testing.assert_allclose(jitted.end, same.end)
 
 
 # --- beta ----------------------------------------------------------------------------------------

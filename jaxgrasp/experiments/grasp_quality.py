@@ -133,11 +133,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    gripper = G.Gripper(
-        max_opening=cfg.gripper.max_opening,
-        finger_kp=cfg.gripper.finger_kp,
-        friction=cfg.gripper.friction,
-    )
+    gripper = cfg.gripper.build()
     records = []
     bar = tqdm(total=len(cfg.objects) * cfg.attempts, desc="grasp-quality", disable=not progress)
     for k, o in enumerate(cfg.objects):

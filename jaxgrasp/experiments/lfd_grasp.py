@@ -50,6 +50,14 @@ class GripperConfig:
     finger_kp: float = 300.0
     friction: float = 1.0
 
+    def build(self):
+        """The simulated gripper (``jaxgrasp.sim.grasp_trials.Gripper``) of these settings."""
+        from jaxgrasp.sim import grasp_trials as G
+
+        return G.Gripper(
+            max_opening=self.max_opening, finger_kp=self.finger_kp, friction=self.friction
+        )
+
 
 @dataclasses.dataclass(frozen=True)
 class Config:
@@ -135,11 +143,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    gripper = G.Gripper(
-        max_opening=cfg.gripper.max_opening,
-        finger_kp=cfg.gripper.finger_kp,
-        friction=cfg.gripper.friction,
-    )
+    gripper = cfg.gripper.build()
     rows, per_object = [], {}
     total = len(cfg.objects) * sum(-(-n // cfg.chunk) for n in cfg.attempts)
     bar = tqdm(total=total, desc="lfd-grasp trials (chunks)", disable=not progress)

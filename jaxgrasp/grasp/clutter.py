@@ -96,7 +96,6 @@ class Push(NamedTuple):
     direction: Float[Array, "*batch 2"]
 
 
-@jax.jit
 def plan_push(
     target_xy: Float[Array, "*batch 2"],
     obstacle_xy: Float[Array, "*batch 2"],
@@ -112,8 +111,24 @@ def plan_push(
     thickness plus a clearance, from its centre, towards the target), travel overlap + extra +
     the start offset, the end clipped to the box [lo, hi] (the tray's inside). Coincident
     centres push along +x."""
-    t = jnp.asarray(target_xy)
-    o = jnp.asarray(obstacle_xy)
+    t, o = jnp.asarray(target_xy), jnp.asarray(obstacle_xy)
+    if t.shape[-1:] != (2,) or o.shape[-1:] != (2,):
+        raise ValueError(f"target_xy and obstacle_xy must be (..., 2), got {t.shape}, {o.shape}")
+    lo_a, hi_a = jnp.asarray(lo), jnp.asarray(hi)
+    if lo_a.shape != (2,) or hi_a.shape != (2,):
+        raise ValueError(f"lo and hi must be (2,) corners, got {lo_a.shape}, {hi_a.shape}")
+    args = (t, o, jnp.asarray(obstacle_radius), jnp.asarray(overlap))
+    # values are checked when concrete (under an outer jit only the shapes can be)
+    if not any(isinstance(a, jax.core.Tracer) for a in (*args, lo_a, hi_a)):
+        if not all(bool(jnp.all(jnp.isfinite(a))) for a in (*args, lo_a, hi_a)):
+            raise ValueError("plan_push inputs must be finite")
+        if not bool(jnp.all(lo_a <= hi_a)):
+            raise ValueError(f"lo must be <= hi, got {lo}, {hi}")
+    return _plan_push(*args, lo_a, hi_a, pad_half_width, extra)
+
+
+@jax.jit
+def _plan_push(t, o, obstacle_radius, overlap, lo, hi, pad_half_width, extra) -> Push:
     d = o - t
     n = jnp.linalg.norm(d, axis=-1, keepdims=True)
     u = jnp.where(n > 1e-9, d / jnp.maximum(n, 1e-9), jnp.array([1.0, 0.0], d.dtype))
