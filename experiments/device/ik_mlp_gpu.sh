@@ -13,7 +13,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 for cfg in "${@:-configs/ik_mlp_improved.yaml}"; do
   name=$(basename "$cfg" .yaml)
   python3 -m jaxgrasp.cli reproduce ik-mlp --config "$cfg" --no-progress --out "/tmp/$name" \
-    2>&1 | grep -v "import warp\|import mujoco_warp"
+    2>&1 | grep -v "import warp\|import mujoco_warp" | tee "$out/$name.log"
   cp "/tmp/$name/results.json" "$out/$name.json"
   cp "/tmp/$name/report.md" "$out/$name.md"
   cp /tmp/$name/*.png "$out/" 2>/dev/null || true

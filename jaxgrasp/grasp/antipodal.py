@@ -228,42 +228,51 @@ def _one(
     cos_cone = 1.0 / jnp.sqrt(1.0 + mu**2)  # cos(atan(mu))
     uni_thr = jnp.where(ecc < round_eccentricity, round_uniformity_threshold, uniformity_threshold)
     w = jnp.asarray(weights, p.dtype)
+    w_norm = w / jnp.maximum(jnp.sum(w), 1e-12)
+    # Per-point quantities, so that a pair costs a few multiply-adds (this pass runs K^2 times):
+    # <p_i, n_i>, the tangent's direction angle and the point relative to the centroid.
+    pn = jnp.sum(p * normal, -1)
+    theta = jnp.arctan2(tang[:, 1], tang[:, 0])
+    q = p - centroid
 
     def pair_terms(get_i, get_j, upper):
         """Terms, score, hard validity and soft validity of pairs: get_i(a) / get_j(a) pick the
-        first / second point's rows of a per-point array a (broadcast views for all pairs,
-        gathers for the top-k)."""
-        pi, pj = get_i(p), get_j(p)
-        diff = pj - pi
-        width = _norm(diff)
-        u = diff / jnp.maximum(width, 1e-12)[..., None]
-        cos_i = -jnp.sum(u * get_i(normal), -1)  # <u, -n_i>
-        cos_j = jnp.sum(u * get_j(normal), -1)  # <-u, -n_j>
+        first / second point's entries of a per-point array a (K,) (broadcast views for all
+        pairs, gathers for the top-k). The algebra is rewritten for speed, the values are the module
+        docstring's: with d = p_j - p_i,
+          <u, -n_i> = (<p_i, n_i> - <p_j, n_i>) / |d|,
+          <-u, -n_j> = (<p_j, n_j> - <p_i, n_j>) / |d|,
+          angle between the tangent lines = |theta_i - theta_j| folded into [0, pi / 2]
+          (= arccos|<t_i, t_j>|, without arccos's float32 error near parallel),
+          centroid distance = |(q_i x q_j)| / |d| with q = p - centroid (= |d x (c - p_i)| / |d|).
+        """
+        pix, piy, nix, niy, qix, qiy = (get_i(a) for a in (*p.T, *normal.T, *q.T))
+        pjx, pjy, njx, njy, qjx, qjy = (get_j(a) for a in (*p.T, *normal.T, *q.T))
+        dx, dy = pjx - pix, pjy - piy
+        d2 = dx * dx + dy * dy
+        inv_width = jax.lax.rsqrt(jnp.maximum(d2, 1e-24))  # 1 / max(|d|, 1e-12)
+        cos_i = (get_i(pn) - (pjx * nix + pjy * niy)) * inv_width
+        cos_j = (get_j(pn) - (pix * njx + piy * njy)) * inv_width
         friction = jnp.minimum(cos_i, cos_j)
-        # (arccos has an infinite slope at 1: clip just below it)
-        dot_t = jnp.sum(get_i(tang) * get_j(tang), -1)
-        par = jnp.arccos(jnp.clip(jnp.abs(dot_t), 0.0, 1.0 - 1e-6))
-        rel = centroid - pi
-        cdist = jnp.abs(diff[..., 0] * rel[..., 1] - diff[..., 1] * rel[..., 0]) / jnp.maximum(
-            width, 1e-12
-        )
-        uni_pair = jnp.minimum(get_i(uni[:, None])[..., 0], get_j(uni[:, None])[..., 0])
-        terms = (
-            friction,
-            1.0 - par / (0.5 * jnp.pi),
-            jnp.clip(1.0 - cdist / (0.5 * gripper_width), 0.0, 1.0),
-            uni_pair,
-        )
-        score = sum(wk * tk for wk, tk in zip(w, terms, strict=True)) / jnp.maximum(
-            jnp.sum(w), 1e-12
+        r = jnp.abs(get_i(theta) - get_j(theta))  # in [0, 2 pi]
+        r = jnp.where(r > jnp.pi, 2 * jnp.pi - r, r)  # [0, pi]
+        par = jnp.minimum(r, jnp.pi - r)  # [0, pi / 2]
+        cdist = jnp.abs(qix * qjy - qiy * qjx) * inv_width
+        uni_pair = jnp.minimum(get_i(uni), get_j(uni))
+        score = (
+            w_norm[0] * friction
+            + w_norm[1] * (1.0 - par / (0.5 * jnp.pi))
+            + w_norm[2] * jnp.clip(1.0 - cdist / (0.5 * gripper_width), 0.0, 1.0)
+            + w_norm[3] * uni_pair
         )
         valid = (
             upper
             & (friction >= cos_cone)
             & (uni_pair >= uni_thr)
-            & (width <= gripper_width)
-            & (width >= min_width)
+            & (d2 <= gripper_width**2)
+            & (d2 >= min_width**2)
         )
+        width = jnp.sqrt(jnp.maximum(d2, 1e-30))
         sig = lambda m: jax.nn.sigmoid(m / softness)  # noqa: E731
         soft = (
             sig(friction - cos_cone)
@@ -279,6 +288,9 @@ def _one(
         lambda a: a[:, None], lambda a: a[None, :], ar[:, None] < ar[None, :]
     )
     ranked = jnp.where(valid, score, -jnp.inf).reshape(-1)
+    # (one top-k over the K^2 pairs: on an H100 it beats a per-row top-k followed by a top-k of
+    # the rows' winners, 3.7 ms against 11.5 ms at 1024 x 512^2: experiments/device/
+    # grasp_breakdown.py)
     best, flat = jax.lax.top_k(ranked, top_k)
     i, j = flat // n_samples, flat % n_samples
     friction, par, cdist, uni_pair, _, _, soft = pair_terms(lambda a: a[i], lambda a: a[j], i < j)
@@ -305,8 +317,10 @@ def _one(
 
 @functools.partial(jax.jit, static_argnames=("n_samples", "top_k"))
 def _kernel(contour, mask, scalars, weights, *, n_samples, top_k):
+    """scalars: (11,) array, scale first, then _one's scalar arguments in order (one transfer
+    instead of eleven)."""
     batch = contour.shape[:-2]
-    c = contour.reshape((-1,) + contour.shape[-2:])
+    c = contour.reshape((-1,) + contour.shape[-2:]) * scalars[0]
     m = mask.reshape((-1, mask.shape[-1]))
     n = c.shape[0]
     if n == 1:
@@ -315,8 +329,14 @@ def _kernel(contour, mask, scalars, weights, *, n_samples, top_k):
         # (tests/test_grasp.py checks single against batched calls); a batch of 2 is not hit.
         c, m = jnp.concatenate([c, c]), jnp.concatenate([m, m])
     f = functools.partial(_one, n_samples=n_samples, top_k=top_k)
-    out = jax.vmap(lambda ci, mi: f(ci, mi, *scalars, weights))(c, m)
+    out = jax.vmap(lambda ci, mi: f(ci, mi, *scalars[1:], weights))(c, m)
     return jax.tree.map(lambda a: a[:n].reshape(batch + a.shape[1:]), out)
+
+
+@jax.jit
+def _check_contours(contour, mask):
+    """(fewest valid points of any contour, whether every valid point is finite)."""
+    return jnp.min(jnp.sum(mask, axis=-1)), jnp.all(jnp.isfinite(contour) | ~mask[..., None])
 
 
 def antipodal_grasps(
@@ -372,28 +392,30 @@ def antipodal_grasps(
     if n_samples < 8:
         raise ValueError(f"n_samples must be >= 8, got {n_samples}")
     if not isinstance(c, jax.core.Tracer) and not isinstance(m, jax.core.Tracer):
-        counts = np.asarray(jnp.sum(m, axis=-1))
-        if np.any(counts < 3):
-            raise ValueError(f"every contour needs at least 3 valid points, got {counts.min()}")
-        if not bool(jnp.all(jnp.isfinite(c) | ~m[..., None])):
+        # one small jitted reduction and one transfer (eager checks cost 5 ms a call on a GPU)
+        fewest, finite = jax.device_get(_check_contours(c, m))
+        if fewest < 3:
+            raise ValueError(f"every contour needs at least 3 valid points, got {fewest}")
+        if not finite:
             raise ValueError("contour has non-finite points (mask them out or remove them)")
-    c = c * scale
     tol = 0.02 * pad_length if touch_tol is None else touch_tol
-    scalars = tuple(
-        jnp.asarray(v, c.dtype)
-        for v in (
-            mu,
-            gripper_width,
-            pad_length,
-            min_width,
-            tol,
-            uniformity_threshold,
-            round_uniformity_threshold,
-            round_eccentricity,
-            smoothing,
-            softness,
-        )
+    values = (
+        scale,
+        mu,
+        gripper_width,
+        pad_length,
+        min_width,
+        tol,
+        uniformity_threshold,
+        round_uniformity_threshold,
+        round_eccentricity,
+        smoothing,
+        softness,
     )
+    if any(isinstance(v, jax.core.Tracer) for v in values):  # traced parameters (outer jit)
+        scalars = jnp.stack([jnp.asarray(v, c.dtype) for v in values])
+    else:
+        scalars = np.asarray(values, c.dtype)
     return _kernel(c, m, scalars, tuple(weights), n_samples=n_samples, top_k=top_k)
 
 
