@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
+import time
 from collections.abc import Callable
 
 import jax
@@ -169,6 +171,7 @@ class Trainer:
             initial=start,
             total=self.s.epochs,
         )
+        t_start = time.perf_counter()
         for epoch in bar:
             key = jax.random.fold_in(base_key, epoch)
             params, opt_state, train_loss = self._epoch(params, opt_state, key, X_tr, o_tr)
@@ -195,6 +198,15 @@ class Trainer:
                 }
                 mngr.save(done, args=ocp.args.StandardSave(state))
                 mngr.wait_until_finished()
+            if not progress and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
+                # without a bar (logs of unattended runs), a line per checkpoint interval
+                print(
+                    f"train seed {seed}: epoch {done}/{self.s.epochs},"
+                    f" loss {float(train_loss):.4f}, test {float(pos):.2f} mm /"
+                    f" {float(rot):.3f} deg, {time.perf_counter() - t_start:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
             if on_epoch_end is not None:
                 on_epoch_end(done)
         if mngr is not None:
