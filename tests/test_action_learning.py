@@ -369,3 +369,18 @@ def test_config_validation():
         X.Config(experiment="action-learning", beta_p=101)
     with pytest.raises(ValueError, match="weights"):
         X.Config(experiment="action-learning", weights={"nope": 1.0})
+    with pytest.raises(ValueError, match="cell has unknown keys"):
+        X.Config(experiment="action-learning", cell={"pad_colour": 1})
+
+
+def test_cell_overrides_reach_the_physics():
+    """A config's ``cell`` entries build the world's CellConfig (YAML lists become tuples)."""
+    from jaxgrasp.experiments import action_learning as X
+
+    cfg = X.Config(experiment="action-learning", cell={"friction": 0.55, "tray_half": [0.1, 0.12]})
+    world = X._world(cfg)
+    assert world.cell.cfg.friction == 0.55 and world.cell.cfg.tray_half == (0.1, 0.12)
+    # the default geom friction of the compiled model (MuJoCo reads it from the MJCF)
+    floor = world.cell.model.geom_friction[:, 0]
+    assert np.isclose(floor, 0.55).any()
+    world.cell.close()

@@ -54,6 +54,8 @@ class Config:
     # also run the ablation: paper A's plan with every correction from the first cycle (the
     # antipodal, collision-free grasp, close view, ...) but no gate, pushes or memory
     ablation: bool = True
+    # overrides of jaxgrasp.sim.clutter.CellConfig (the cell's geometry, physics and pads)
+    cell: dict = dataclasses.field(default_factory=dict)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -77,6 +79,13 @@ class Config:
             al.weight_vector(self.weights)  # raises on bad names or values
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        from jaxgrasp.sim.clutter import CellConfig
+
+        known = {f.name for f in dataclasses.fields(CellConfig)}
+        if set(self.cell) - known:
+            raise ValueError(
+                f"cell has unknown keys {sorted(set(self.cell) - known)}; valid: {sorted(known)}"
+            )
 
 
 MODES = {  # condition -> (learning, corrections fixed from the first cycle), report tag
@@ -107,7 +116,13 @@ def _world(cfg: Config):
     import jaxgrasp as jg
     from jaxgrasp.sim import clutter, pick_place
 
-    return pick_place.PickPlaceWorld(clutter.ClutterCell(jg.robots.load(cfg.robot)))
+    cell_cfg = clutter.CellConfig(**{k: _tuple(v) for k, v in cfg.cell.items()})
+    return pick_place.PickPlaceWorld(clutter.ClutterCell(jg.robots.load(cfg.robot), cell_cfg))
+
+
+def _tuple(v):
+    """YAML lists -> tuples (CellConfig is frozen and hashable)."""
+    return tuple(v) if isinstance(v, list) else v
 
 
 def _play(world, cfg: Config, i: int, mode: str, limit: int, memory, weights) -> dict:
