@@ -241,17 +241,32 @@ class PickPlaceWorld:
                 others_mask |= d.mask
         pick = None
         if antipodal:
+            # candidates in pixels: (p1, p2, width [m]), the valid antipodal ones best first
+            cands = [
+                (np.asarray(g.p1[0, k]) / m_per_px, np.asarray(g.p2[0, k]) / m_per_px,
+                 float(g.width[0, k]))
+                for k in range(g.score.shape[1])
+                if bool(g.valid[0, k])
+            ]  # fmt: skip
+            centroid = None
+            if "slip" in corrections:
+                # after a slip: also the grasp through the centroid across the minor axis
+                # (least torque about the jaws; for a cross or a ring the only stable one)
+                centroid = np.array(mom.centroid)
+                across = self._centroid_grasp(det.mask, centroid, mom.theta + np.pi / 2, m_per_px)
+                if across is not None:
+                    cands.insert(0, across)
             # world xy of each candidate's centre, to skip grasps that failed this episode
-            n_c = g.score.shape[1]
-            c_uv = np.asarray(g.center[0]) / m_per_px
             c_xy = [
                 P.camera_to_base(
-                    cam.backproject(c_uv[k], np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+                    cam.backproject(0.5 * (a + b), np.array(z_face)),
+                    cell.chain,
+                    q_l,
+                    cell.T_flange_cam,
                 )[:2]
-                for k in range(n_c)
+                for a, b, _ in cands
             ]
-            centroid = np.array(mom.centroid) if "slip" in corrections else None
-            pick = self._free_candidate(g, m_per_px, others_mask, c_xy, T_bc, centroid)
+            pick = self._free_candidate(cands, m_per_px, others_mask, c_xy, T_bc, centroid)
         width = None
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
@@ -346,15 +361,30 @@ class PickPlaceWorld:
             },
         )
 
+    def _centroid_grasp(self, mask: np.ndarray, centroid, close_dir: float, m_per_px: float):
+        """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]:
+        its contacts are the outermost mask pixels along that direction within a pad's length
+        of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
+        yy, xx = np.nonzero(mask)
+        d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
+        u = np.array([np.cos(close_dir), np.sin(close_dir)])
+        along, off = d @ u, d @ np.array([-u[1], u[0]])
+        band = np.abs(off) <= self.cell.gripper.pad_half[0] / m_per_px
+        if not band.any():
+            return None
+        lo, hi = along[band].min() - 0.5, along[band].max() + 0.5
+        c = np.asarray(centroid, float)
+        return c + lo * u, c + hi * u, float((hi - lo) * m_per_px)
+
     def _free_candidate(
-        self, g, m_per_px: float, others: np.ndarray, centres_xy, T_bc, centroid=None
+        self, cands, m_per_px: float, others: np.ndarray, centres_xy, T_bc, centroid=None
     ):
-        """The best valid antipodal candidate whose two finger pads, at the opening they
-        descend with, land on no other object's pixels (fewest such pixels if none is free),
-        skipping candidates within ``retry_exclusion`` of a grasp that failed this episode
-        (reflection: do not repeat a failed grasp). With ``centroid`` (uv [px]; the slip
-        correction) the free candidate nearest to it wins instead of the best-scored one: less
-        torque about the jaws. Returns (centre uv [px], closing direction [rad, image],
+        """The first of ``cands`` ((p1, p2 [px], width [m]), best first) whose two finger
+        pads, at the opening they descend with, land on no other object's pixels (fewest such
+        pixels if none is free), skipping candidates within ``retry_exclusion`` of a grasp that
+        failed this episode (reflection: do not repeat a failed grasp). With ``centroid`` (uv
+        [px]; the slip correction) the free candidate nearest to it wins instead of the first:
+        less torque about the jaws. Returns (centre uv [px], closing direction [rad, image],
         width [m]) or None."""
         import cv2
 
@@ -362,12 +392,7 @@ class PickPlaceWorld:
         best, best_key = None, None
         pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
         pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
-        for k in range(g.score.shape[1]):
-            if not bool(g.valid[0, k]):
-                break
-            p1 = np.asarray(g.p1[0, k]) / m_per_px
-            p2 = np.asarray(g.p2[0, k]) / m_per_px
-            w_m = float(g.width[0, k])
+        for k, (p1, p2, w_m) in enumerate(cands):
             u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
             yaw_k = _yaw_of_image_dir(T_bc[:3, :3], float(np.arctan2(u[1], u[0])))
             if any(
