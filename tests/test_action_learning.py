@@ -384,3 +384,46 @@ def test_cell_overrides_reach_the_physics():
     floor = world.cell.model.geom_friction[:, 0]
     assert np.isclose(floor, 0.55).any()
     world.cell.close()
+
+
+def test_rim_grasps_of_a_drawn_ring():
+    """Rays from the hole's centre cross the band: p1 on the hole's edge (r 28 px), p2 on the
+    outer edge (r 40 px), width 12 px; a disk (no hole) and a small hole give none."""
+    from jaxgrasp.sim import pick_place as PP
+
+    mask = np.zeros((200, 200), np.uint8)
+    cv2.circle(mask, (100, 90), 40, 1, -1)
+    cv2.circle(mask, (100, 90), 28, 0, -1)
+    m = 0.001  # m / px
+    g = PP.rim_grasps(mask.astype(bool), m, pad_area_m2=24e-3 * 8e-3, max_width_m=0.076)
+    assert len(g) == 16
+    for p1, p2, w in g:
+        assert abs(np.hypot(*(p1 - [100, 90])) - 28.5) < 1.5
+        assert abs(np.hypot(*(p2 - [100, 90])) - 40.5) < 1.5
+        assert abs(w - 0.012) < 1.6e-3
+    disk = np.zeros((200, 200), bool)
+    disk[cv2.circle(np.zeros((200, 200), np.uint8), (100, 90), 40, 1, -1) > 0] = True
+    assert PP.rim_grasps(disk, m, pad_area_m2=24e-3 * 8e-3, max_width_m=0.076) == []
+    small = mask.copy()
+    cv2.circle(small, (100, 90), 28, 1, -1)
+    cv2.circle(small, (100, 90), 5, 0, -1)  # a hole smaller than two pads
+    assert PP.rim_grasps(small.astype(bool), m, pad_area_m2=24e-3 * 8e-3, max_width_m=0.076) == []
+
+
+def test_centroid_grasp_of_a_drawn_cross():
+    """Across two crossed bars at their crossing the contacts are the local width (the bars'
+    band within a pad's length), not the whole cross's extent."""
+    from jaxgrasp.sim import pick_place as PP
+
+    mask = np.zeros((240, 240), np.uint8)
+    for ang in (15.0, -15.0):
+        box = cv2.boxPoints(((120.0, 120.0), (200.0, 10.0), ang))
+        cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
+    p1, p2, w = PP.centroid_grasp(mask.astype(bool), (120.0, 120.0), np.pi / 2, 0.001, 0.006)
+    # the band |x - 120| <= 6 px: the bars' half width 5 px / cos 15 deg + 6 px * tan 15 deg
+    half = 5 / np.cos(np.deg2rad(15)) + 6 * np.tan(np.deg2rad(15))
+    assert abs(w - 2 * (half + 0.5) * 0.001) < 2.5e-3
+    assert abs(p1[0] - 120) < 1e-9 and abs(p2[0] - 120) < 1e-9 and p1[1] < 120 < p2[1]
+    extent = np.ptp(np.nonzero(mask)[0]) * 0.001
+    assert w < 0.5 * extent
+    assert PP.centroid_grasp(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) is None

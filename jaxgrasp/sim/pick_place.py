@@ -84,6 +84,65 @@ def _ray_plane(uv, T_base_cam: np.ndarray, cam, z_plane: float) -> np.ndarray:
     return o + s * d
 
 
+def centroid_grasp(
+    mask: np.ndarray, centroid, close_dir: float, m_per_px: float, pad_half_length_m: float
+):
+    """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]: its
+    contacts are the outermost ``mask`` pixels along that direction within a pad's half length
+    [m] of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
+    yy, xx = np.nonzero(mask)
+    d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
+    u = np.array([np.cos(close_dir), np.sin(close_dir)])
+    along, off = d @ u, d @ np.array([-u[1], u[0]])
+    band = np.abs(off) <= pad_half_length_m / m_per_px
+    if not band.any():
+        return None
+    lo, hi = along[band].min() - 0.5, along[band].max() + 0.5
+    c = np.asarray(centroid, float)
+    return c + lo * u, c + hi * u, float((hi - lo) * m_per_px)
+
+
+def rim_grasps(
+    mask: np.ndarray, m_per_px: float, pad_area_m2: float, max_width_m: float, n_dirs: int = 16
+) -> list:
+    """Grasps across the band around the largest hole of ``mask`` (a ring), one pad in the
+    hole: along n_dirs rays from the hole's centroid, p1 on the hole's edge and p2 on the outer
+    edge, kept if narrower than max_width_m. Holes smaller than twice a pad's footprint
+    (pad_area_m2) are ignored. Returns [(p1, p2 [px], width [m]), ...] (empty: no hole)."""
+    import cv2
+
+    contours, hier = cv2.findContours(mask.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    if hier is None:
+        return []
+    holes = [c for c, h in zip(contours, hier[0], strict=True) if h[3] >= 0]
+    holes = [c for c in holes if cv2.contourArea(c) > 2 * pad_area_m2 / m_per_px**2]
+    if not holes:
+        return []
+    hole = max(holes, key=cv2.contourArea)
+    mo = cv2.moments(hole)
+    h = np.array([mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]])
+    r = np.arange(0.0, float(max(mask.shape)), 0.5)  # distances along a ray [px]
+    out = []
+    for phi in np.linspace(0.0, 2 * np.pi, n_dirs, endpoint=False):  # a few rays, host side
+        d = np.array([np.cos(phi), np.sin(phi)])
+        pts = np.round(h[None] + r[:, None] * d[None]).astype(int)
+        ok = (pts[:, 0] >= 0) & (pts[:, 0] < mask.shape[1]) & (pts[:, 1] >= 0)
+        ok &= pts[:, 1] < mask.shape[0]
+        on = np.zeros(r.shape, bool)
+        on[ok] = mask[pts[ok, 1], pts[ok, 0]]
+        if not on.any():
+            continue
+        i_in = int(np.argmax(on))  # the hole's edge
+        after = ~on[i_in:]
+        if not after.any():
+            continue
+        i_out = i_in + int(np.argmax(after))  # the outer edge
+        w = (r[i_out] - r[i_in]) * m_per_px
+        if w < max_width_m:
+            out.append((h + r[i_in] * d, h + r[i_out] * d, float(w)))
+    return out
+
+
 class PickPlaceWorld:
     """The cell behind ``jaxgrasp.learning.action_learning.run_episode``.
 
@@ -248,14 +307,28 @@ class PickPlaceWorld:
                 for k in range(g.score.shape[1])
                 if bool(g.valid[0, k])
             ]  # fmt: skip
+            # rim grasps of an object with a hole (a ring): one pad in the hole, the jaws
+            # across the band; after the antipodal ones, or (slip) before them
+            gr = cell.gripper
+            rims = rim_grasps(
+                det.mask,
+                m_per_px,
+                pad_area_m2=4 * gr.pad_half[0] * gr.pad_half[1],
+                max_width_m=gr.max_opening - cfg.grasp_clearance_m,
+            )
+            tiers = [2] * len(cands) + [1] * len(rims)
+            cands += rims
             centroid = None
             if "slip" in corrections:
                 # after a slip: also the grasp through the centroid across the minor axis
                 # (least torque about the jaws; for a cross or a ring the only stable one)
                 centroid = np.array(mom.centroid)
-                across = self._centroid_grasp(det.mask, centroid, mom.theta + np.pi / 2, m_per_px)
+                across = centroid_grasp(
+                    det.mask, centroid, mom.theta + np.pi / 2, m_per_px, gr.pad_half[0]
+                )
                 if across is not None:
                     cands.insert(0, across)
+                    tiers.insert(0, 0)
             # world xy of each candidate's centre, to skip grasps that failed this episode
             c_xy = [
                 P.camera_to_base(
@@ -266,7 +339,9 @@ class PickPlaceWorld:
                 )[:2]
                 for a, b, _ in cands
             ]
-            pick = self._free_candidate(cands, m_per_px, others_mask, c_xy, T_bc, centroid)
+            pick = self._free_candidate(
+                cands, m_per_px, others_mask | det.mask, c_xy, T_bc, centroid, tiers
+            )
         width = None
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
@@ -361,31 +436,24 @@ class PickPlaceWorld:
             },
         )
 
-    def _centroid_grasp(self, mask: np.ndarray, centroid, close_dir: float, m_per_px: float):
-        """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]:
-        its contacts are the outermost mask pixels along that direction within a pad's length
-        of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
-        yy, xx = np.nonzero(mask)
-        d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
-        u = np.array([np.cos(close_dir), np.sin(close_dir)])
-        along, off = d @ u, d @ np.array([-u[1], u[0]])
-        band = np.abs(off) <= self.cell.gripper.pad_half[0] / m_per_px
-        if not band.any():
-            return None
-        lo, hi = along[band].min() - 0.5, along[band].max() + 0.5
-        c = np.asarray(centroid, float)
-        return c + lo * u, c + hi * u, float((hi - lo) * m_per_px)
-
     def _free_candidate(
-        self, cands, m_per_px: float, others: np.ndarray, centres_xy, T_bc, centroid=None
+        self,
+        cands,
+        m_per_px: float,
+        blocked: np.ndarray,
+        centres_xy,
+        T_bc,
+        centroid=None,
+        tiers=None,
     ):
         """The first of ``cands`` ((p1, p2 [px], width [m]), best first) whose two finger
-        pads, at the opening they descend with, land on no other object's pixels (fewest such
-        pixels if none is free), skipping candidates within ``retry_exclusion`` of a grasp that
-        failed this episode (reflection: do not repeat a failed grasp). With ``centroid`` (uv
-        [px]; the slip correction) the free candidate nearest to it wins instead of the first:
-        less torque about the jaws. Returns (centre uv [px], closing direction [rad, image],
-        width [m]) or None."""
+        pads, at the opening they descend with, land on no ``blocked`` pixels (other objects
+        and the target itself; fewest such pixels if none is free), skipping candidates within
+        ``retry_exclusion`` of a grasp that failed this episode (reflection: do not repeat a
+        failed grasp). With ``centroid`` (uv [px]; the slip correction) the free candidate of
+        the lowest tier (``tiers``, one per candidate), then nearest to the centroid, wins
+        instead of the first: less torque about the jaws. Returns (centre uv [px], closing
+        direction [rad, image], width [m]) or None."""
         import cv2
 
         cfg, gr = self.cfg, self.cell.gripper
@@ -411,10 +479,14 @@ class PickPlaceWorld:
                 poly = np.array(
                     [inner + v * pad_l, inner - v * pad_l, outer - v * pad_l, outer + v * pad_l]
                 )
-                m = np.zeros(others.shape, np.uint8)
+                m = np.zeros(blocked.shape, np.uint8)
                 cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
-                hits += int((m.astype(bool) & others).sum())
-            key = (hits, 0.0 if centroid is None else float(np.linalg.norm(c - centroid)))
+                hits += int((m.astype(bool) & blocked).sum())
+            if centroid is None:
+                key = (hits, 0, 0.0)
+            else:
+                tier = 0 if tiers is None else tiers[k]
+                key = (hits, tier, float(np.linalg.norm(c - centroid)))
             if best_key is None or key < best_key:
                 best, best_key = (c, float(np.arctan2(u[1], u[0])), w_m), key
             if hits == 0 and centroid is None:
