@@ -289,8 +289,8 @@ def _one(
     )
     ranked = jnp.where(valid, score, -jnp.inf).reshape(-1)
     # (one top-k over the K^2 pairs: on an H100 it beats a per-row top-k followed by a top-k of
-    # the rows' winners, 3.7 ms against 11.5 ms at 1024 x 512^2: experiments/device/
-    # grasp_breakdown.py)
+    # the rows' winners, 3.9 ms against 11.4 ms at 1024 x 512^2: experiments/results/
+    # grasp_breakdown_h100.txt)
     best, flat = jax.lax.top_k(ranked, top_k)
     i, j = flat // n_samples, flat % n_samples
     friction, par, cdist, uni_pair, _, _, soft = pair_terms(lambda a: a[i], lambda a: a[j], i < j)
