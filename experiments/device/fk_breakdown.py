@@ -6,25 +6,14 @@ ideal XLA kernel with the same bytes in and out (a concatenate of q: 24 B in, 64
 """
 
 import importlib
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
 
 import jaxgrasp as jg
+from jaxgrasp.bench.kinematics import median_seconds_jax as median_s
 
 fkm = importlib.import_module("jaxgrasp.kinematics.fk")
-
-
-def median_s(f, *args, repeats=9):
-    jax.block_until_ready(f(*args))
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def main(B: int = 10**7):

@@ -6,7 +6,6 @@ max deviation of jg.fk / jg.jacobian against the XLA kernels at batch 1e7, for o
 """
 
 import importlib
-import statistics
 import sys
 import time
 
@@ -14,19 +13,10 @@ import jax
 import jax.numpy as jnp
 
 import jaxgrasp as jg
+from jaxgrasp.bench.kinematics import median_seconds_jax as median_s
 from jaxgrasp.kinematics import pallas_gpu
 
 fkm = importlib.import_module("jaxgrasp.kinematics.fk")
-
-
-def median_s(f, *args, repeats=9):
-    jax.block_until_ready(f(*args))
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def main(block: int, warps: int, B: int = 10**7):

@@ -8,27 +8,16 @@ shape, next to the library call (argument checks included) and the jitted kernel
 
 import functools
 import importlib
-import statistics
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
 
 import jaxgrasp as jg
 from jaxgrasp.bench.grasp import _contours
+from jaxgrasp.bench.kinematics import median_seconds_jax as median_s
 
 A = importlib.import_module("jaxgrasp.grasp.antipodal")
-
-
-def median_s(f, *args, repeats=9):
-    jax.block_until_ready(f(*args))
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def main(n_contours: int = 1024, n_points: int = 512):

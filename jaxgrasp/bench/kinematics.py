@@ -51,6 +51,12 @@ def _jax_sync(out) -> None:
     jax.block_until_ready(out)
 
 
+def median_seconds_jax(fn: Callable[..., object], *args, repeats: int = 9) -> float:
+    """Median wall time [s] of the JAX call fn(*args) over ``repeats`` calls after one warm-up,
+    each synchronised with block_until_ready (for the timing scripts of experiments/device)."""
+    return _median_seconds(fn, *args, repeats=repeats, sync=_jax_sync)[0]
+
+
 def measure_copy_bandwidth(n_bytes: int = 1 << 30, repeats: int = 5) -> float:
     """Device-to-device copy bandwidth [B/s], counting bytes read plus bytes written."""
     n = n_bytes // FLOAT_BYTES
