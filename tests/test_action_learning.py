@@ -427,3 +427,14 @@ def test_centroid_grasp_of_a_drawn_cross():
     extent = np.ptp(np.nonzero(mask)[0]) * 0.001
     assert w < 0.5 * extent
     assert PP.centroid_grasp(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) is None
+
+
+def test_grasp_candidates_bad_input():
+    from jaxgrasp.sim import pick_place as PP
+
+    with pytest.raises(ValueError, match="mask"):
+        PP.rim_grasps(np.zeros((4, 4, 3), bool), 0.001, pad_area_m2=1e-4, max_width_m=0.07)
+    with pytest.raises(ValueError, match="m_per_px"):
+        PP.rim_grasps(np.zeros((4, 4), bool), 0.0, pad_area_m2=1e-4, max_width_m=0.07)
+    with pytest.raises(ValueError, match="finite"):
+        PP.centroid_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)

@@ -84,12 +84,24 @@ def _ray_plane(uv, T_base_cam: np.ndarray, cam, z_plane: float) -> np.ndarray:
     return o + s * d
 
 
+def _check_mask_scale(mask, m_per_px) -> np.ndarray:
+    mask = np.asarray(mask)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be a 2-D image, got shape {mask.shape}")
+    if not (np.isfinite(m_per_px) and m_per_px > 0):
+        raise ValueError(f"m_per_px must be finite and > 0, got {m_per_px}")
+    return mask.astype(bool)
+
+
 def centroid_grasp(
     mask: np.ndarray, centroid, close_dir: float, m_per_px: float, pad_half_length_m: float
 ):
     """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]: its
     contacts are the outermost ``mask`` pixels along that direction within a pad's half length
     [m] of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
+    mask = _check_mask_scale(mask, m_per_px)
+    if not np.all(np.isfinite(centroid)) or not np.isfinite(close_dir):
+        raise ValueError(f"centroid and close_dir must be finite, got {centroid}, {close_dir}")
     yy, xx = np.nonzero(mask)
     d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
     u = np.array([np.cos(close_dir), np.sin(close_dir)])
@@ -111,6 +123,7 @@ def rim_grasps(
     (pad_area_m2) are ignored. Returns [(p1, p2 [px], width [m]), ...] (empty: no hole)."""
     import cv2
 
+    mask = _check_mask_scale(mask, m_per_px)
     contours, hier = cv2.findContours(mask.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     if hier is None:
         return []
