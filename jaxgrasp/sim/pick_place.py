@@ -456,8 +456,8 @@ class PickPlaceWorld:
         blocked: np.ndarray,
         centres_xy,
         T_bc,
-        centroid=None,
-        tiers=None,
+        centroid,
+        tiers,
     ):
         """The first of ``cands`` ((p1, p2 [px], width [m]), best first) whose two finger
         pads, at the opening they descend with, land on no ``blocked`` pixels (other objects
@@ -498,8 +498,7 @@ class PickPlaceWorld:
             if centroid is None:
                 key = (hits, 0, 0.0)
             else:
-                tier = 0 if tiers is None else tiers[k]
-                key = (hits, tier, float(np.linalg.norm(c - centroid)))
+                key = (hits, tiers[k], float(np.linalg.norm(c - centroid)))
             if best_key is None or key < best_key:
                 best, best_key = (c, float(np.arctan2(u[1], u[0])), w_m), key
             if hits == 0 and centroid is None:
