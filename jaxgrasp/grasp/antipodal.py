@@ -392,7 +392,7 @@ def antipodal_grasps(
     if n_samples < 8:
         raise ValueError(f"n_samples must be >= 8, got {n_samples}")
     if not isinstance(c, jax.core.Tracer) and not isinstance(m, jax.core.Tracer):
-        # one small jitted reduction and one transfer (eager checks cost 5 ms a call on a GPU)
+        # one small jitted reduction and one transfer (not eager checks, each a dispatch and a sync)
         fewest, finite = jax.device_get(_check_contours(c, m))
         if fewest < 3:
             raise ValueError(f"every contour needs at least 3 valid points, got {fewest}")
