@@ -115,6 +115,7 @@ def test_no_recompilation_when_values_change():
     before = importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size()
     for s in range(2):
         jg.ik(c2, T + 0.01 * s, key=jax.random.key(s), num_seeds=2, pos_tol=2e-4)
+        jg.ik(c2, T, key=jax.random.key(0), num_seeds=2, max_iters=3 + s)  # a traced bound
     assert importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size() == before
 
 

@@ -10,6 +10,7 @@ seeded by the MLP against random seeds, k steps).
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from pathlib import Path
 
@@ -58,6 +59,8 @@ class TrainConfig:
     streaming: bool = False
     steps_per_epoch: int = 50
     checkpoint_every: int = 50
+    orientation_loss: str = "cosine"  # eq. 5; "chord" for ||o - o_hat|| (linear in the angle)
+    orientation_weight: float = 1.0  # [m] per unit of the orientation term (eq. 5: 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -232,8 +235,12 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
     # Throughput is timed on the test targets tiled to ``throughput_batch`` (the test set alone
     # is too small to fill a GPU); the MLP seed's time includes the MLP's forward pass.
-    reps = -(-cfg.throughput_batch // X_te.shape[0])
-    tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))[: cfg.throughput_batch]  # noqa: E731
+    # The errors come from the first n_test rows of the timed batch (tiling keeps the order), so
+    # each (k, start) compiles once: a GPU compile of the solver costs more than the solve.
+    n_test = X_te.shape[0]
+    big = max(cfg.throughput_batch, n_test)
+    reps = -(-big // n_test)
+    tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))[:big]  # noqa: E731
     X_big, o_big, T_big = tile(X_te), tile(o_te), tile(T_target)
     predict = jax.jit(lambda X, o: ik_mlp.predict_q(model, params, task, X, o))
     refine = []
@@ -253,15 +260,26 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                 q_init = predict(X, o) if use_mlp else None
                 return jg.ik(chain, T, q_init=q_init, **kw)
 
-            r = solve(X_te, o_te, T_target)
-            pos_mm, rot_deg = (np.asarray(v) for v in ik_mlp.errors_from_q(task, r.q, X_te, o_te))
-            jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile at the big size
+            t0 = time.perf_counter()
+            q_big = jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile
+            t_compile = time.perf_counter() - t0
+            pos_mm, rot_deg = (
+                np.asarray(v) for v in ik_mlp.errors_from_q(task, q_big[:n_test], X_te, o_te)
+            )
             times = []
             for _ in range(3):
                 t0 = time.perf_counter()
                 jax.block_until_ready(solve(X_big, o_big, T_big).q)
                 times.append(time.perf_counter() - t0)
-            solves_per_s = cfg.throughput_batch / float(np.median(times))
+            solves_per_s = big / float(np.median(times))
+            if not progress:  # a line per solver setting in unattended logs
+                print(
+                    f"refine {start_name} + {k} LM steps: {np.mean(pos_mm):.4f} mm, "
+                    f"{solves_per_s:.3g} solves/s (first call {t_compile:.1f} s), "
+                    f"{time.perf_counter() - t_start:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
             refine.append(
                 {
                     "k": int(k),
@@ -269,13 +287,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                     "pos": _percentiles(pos_mm),
                     "rot": _percentiles(rot_deg),
                     "solves_per_s": solves_per_s,
-                    "throughput_batch": cfg.throughput_batch,
+                    "throughput_batch": big,
                 }
             )
             for metric, unit, value in (
                 ("position error, mean", "mm", float(np.mean(pos_mm))),
                 ("orientation error, mean", "deg", float(np.mean(rot_deg))),
-                (f"solves per second (batch {cfg.throughput_batch})", "1/s", solves_per_s),
+                (f"solves per second (batch {big})", "1/s", solves_per_s),
             ):
                 rows.append(
                     common.row(

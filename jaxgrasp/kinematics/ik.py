@@ -122,7 +122,6 @@ class _Options(struct.PyTreeNode):
     """Static solver settings (hashable; part of the jit cache key)."""
 
     num_seeds: int = struct.field(pytree_node=False)
-    max_iters: int = struct.field(pytree_node=False)
     position_only: bool = struct.field(pytree_node=False)
     axis: int = struct.field(pytree_node=False)  # -1: full rotation; 0/1/2: align that TCP axis
     free: tuple[bool, ...] = struct.field(pytree_node=False)
@@ -135,7 +134,7 @@ _STALL = 6  # iterations without progress before a seed is restarted
 _KRONECKER = tuple(float(np.sqrt(p) % 1.0) for p in (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37))
 
 
-def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _Options):
+def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, max_iters, opts: _Options):
     """LM from ``num_seeds`` parallel seeds towards one target (4, 4).
 
     Returns (q (n,), pos_err, rot_err, success, iterations) for the best seed.
@@ -268,7 +267,7 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
 
     def cond(state):
         it, lanes = state
-        return (it < opts.max_iters) & ~jnp.any(lanes[6])
+        return (it < max_iters) & ~jnp.any(lanes[6])
 
     def body(state):
         it, lanes = state
@@ -294,7 +293,8 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, opts: _O
 
 
 @partial(jax.jit, static_argnames=("opts",))
-def _ik_kernel(chain, T_target, q_init, q_fixed, key, tols, opts: _Options):
+def _ik_kernel(chain, T_target, q_init, q_fixed, key, tols, max_iters, opts: _Options):
+    # max_iters is traced (the while_loop's bound), so changing it does not recompile
     batch = T_target.shape[:-2]
     n = chain.n_joints
     T_flat = T_target.reshape((-1, 4, 4))
@@ -302,7 +302,7 @@ def _ik_kernel(chain, T_target, q_init, q_fixed, key, tols, opts: _Options):
     keys = jax.random.split(key, B)
     q_fixed_flat = jnp.broadcast_to(q_fixed, batch + (n,)).reshape(B, n)
     q_init_flat = None if q_init is None else jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
-    solve = partial(_solve_target, chain, tols=tols, opts=opts)
+    solve = partial(_solve_target, chain, tols=tols, max_iters=max_iters, opts=opts)
     q, pos_err, rot_err, success, it = jax.vmap(solve)(T_flat, keys, q_fixed_flat, q_init_flat)
     return IKResult(
         q=q.reshape(batch + (n,)),
@@ -421,7 +421,6 @@ def ik(
         raise ValueError(f"max_iters must be >= 0, got {max_iters}")
     opts = _Options(
         num_seeds=int(num_seeds),
-        max_iters=int(max_iters),
         position_only=bool(position_only),
         axis=-1 if orientation_axis is None else int(orientation_axis),
         free=tuple(i not in fixed for i in range(n)),
@@ -436,4 +435,5 @@ def ik(
             (max_step, "max_step"),
         )
     ]
-    return _ik_kernel(chain, T_target, q_init, q_fixed, key, tuple(scalars), opts=opts)
+    iters = jnp.asarray(int(max_iters), jnp.int32)
+    return _ik_kernel(chain, T_target, q_init, q_fixed, key, tuple(scalars), iters, opts=opts)

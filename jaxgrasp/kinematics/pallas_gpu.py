@@ -29,9 +29,12 @@ from jax.experimental.pallas import triton as pl_triton
 
 from jaxgrasp.kinematics.chain import DHChain
 
-# Poses per Triton program and warps per program (H100: 128 / 4, see experiments/results/
-# fk_pallas_h100.txt; overridable for tuning runs)
-BLOCK = int(os.environ.get("JAXGRASP_PALLAS_BLOCK", "128"))
+# Poses per Triton program: None picks by tile width (``block_for``); an int (or the environment
+# variable, for tuning runs) forces one size for every kernel.
+BLOCK: int | None = (
+    int(os.environ["JAXGRASP_PALLAS_BLOCK"]) if os.environ.get("JAXGRASP_PALLAS_BLOCK") else None
+)
+# Warps per program (H100: 4 beat 8 for both kernels, experiments/results/fk_pallas_h100.txt).
 NUM_WARPS = int(os.environ.get("JAXGRASP_PALLAS_WARPS", "4"))
 # The Pallas path can be switched off (JAXGRASP_PALLAS=0) to compare against the XLA kernels.
 ENABLED = os.environ.get("JAXGRASP_PALLAS", "1") != "0"
@@ -111,13 +114,23 @@ def join_tile(values: list, width: int):
     return level[0].reshape(values[0].shape + (width,))
 
 
-def _kernel(p_ref, q_ref, o_ref, *, n, convention, batch, n_out, width, entries_fn):
-    rows = pl.program_id(0) * BLOCK + jnp.arange(BLOCK, dtype=jnp.int32)
+def block_for(width: int) -> int:
+    """Poses per program for a (BLOCK, width) output tile. On the H100 (same lease, batch 1e7,
+    experiments/results/fk_pallas_h100.txt) the 16-wide pose tile ran fastest with 256 poses
+    (1.08e10/s against 8.5e9/s with 128) and the 64-wide Jacobian tile with 128 (8.3e9/s
+    against 6.6e9/s with 256): a wider tile holds 4x the registers per pose."""
+    if BLOCK is not None:
+        return BLOCK
+    return 256 if width <= 16 else 128
+
+
+def _kernel(p_ref, q_ref, o_ref, *, n, convention, batch, n_out, width, block, entries_fn):
+    rows = pl.program_id(0) * block + jnp.arange(block, dtype=jnp.int32)
     valid = rows < batch
     q = [pl_triton.load(q_ref.at[rows * n + j], mask=valid, other=0.0) for j in range(n)]
     values = entries_fn(_unpack(p_ref, n, convention), q)
     # entries that do not depend on q (constants of the chain) come back as scalars
-    tile = join_tile([jnp.broadcast_to(v, (BLOCK,)).astype(jnp.float32) for v in values], width)
+    tile = join_tile([jnp.broadcast_to(v, (block,)).astype(jnp.float32) for v in values], width)
     cols = jnp.arange(width, dtype=jnp.int32)
     offsets = rows[:, None] * n_out + cols[None, :]
     mask = valid[:, None] & (cols < n_out)[None, :]
@@ -129,6 +142,7 @@ def rows_call(chain: DHChain, q_flat, entries_fn, n_out: int, *, interpret: bool
     float32 in one Pallas kernel; returns (B, n_out) float32."""
     batch, n = q_flat.shape
     width = 1 << max(n_out - 1, 1).bit_length()
+    block = block_for(width)
     kernel = functools.partial(
         _kernel,
         n=n,
@@ -136,6 +150,7 @@ def rows_call(chain: DHChain, q_flat, entries_fn, n_out: int, *, interpret: bool
         batch=batch,
         n_out=n_out,
         width=width,
+        block=block,
         entries_fn=entries_fn,
     )
     extra = {}
@@ -144,7 +159,7 @@ def rows_call(chain: DHChain, q_flat, entries_fn, n_out: int, *, interpret: bool
     out = pl.pallas_call(
         kernel,
         out_shape=jax.ShapeDtypeStruct((batch * n_out,), jnp.float32),
-        grid=(pl.cdiv(batch, BLOCK),),
+        grid=(pl.cdiv(batch, block),),
         interpret=interpret,
         **extra,
     )(pack_params(chain), q_flat.reshape(-1).astype(jnp.float32))

@@ -247,19 +247,46 @@ def dataset(task: Task, key, n_samples: int):
     return cat(qs), cat(Xs), cat(os_)
 
 
-def loss_terms(model: IKMLP, params, task: Task, X, o):
-    """Per-sample and per-candidate (position error [m], 1 - <o, o_hat>) of eq. 5: two arrays
-    (..., H) (one term per orientation axis, summed; paper D: one axis, H = 1)."""
+# The orientation term of the loss: "cosine" is eq. 5's 1 - <o, o_hat> (= 1 - cos angle);
+# "chord" is ||o - o_hat||_2 (= 2 sin(angle / 2)). Near a solution the cosine term is quadratic
+# in the angle while the position term is linear in the distance, so its gradient fades and the
+# orientation error stalls (~0.5 deg at 0.7 mm); the chord is linear in the angle, like the
+# position term.
+ORIENTATION_LOSSES = ("cosine", "chord")
+
+
+def loss_terms(model: IKMLP, params, task: Task, X, o, orientation: str = "cosine"):
+    """Per-sample and per-candidate (position error [m], orientation term) of eq. 5: two arrays
+    (..., H) (one term per orientation axis, summed; paper D: one axis, H = 1; the orientation
+    term as chosen by ``orientation``, see ORIENTATION_LOSSES)."""
     q = candidates_q(model, params, task, X, o)
-    return _terms_at(task, q, X[..., None, :], o[..., None, :])
+    X_, o_ = X[..., None, :], o[..., None, :]
+    if orientation == "cosine":
+        return _terms_at(task, q, X_, o_)
+    if orientation != "chord":
+        raise ValueError(f"orientation must be one of {ORIENTATION_LOSSES}, got {orientation!r}")
+    X_hat, o_hat = pose_features(task, jg.fk(task.chain, q))
+    d = (o_ - o_hat).reshape(o_hat.shape[:-1] + (len(task.axes), 3))
+    return jg.se3.safe_norm(X_ - X_hat), jnp.sum(jg.se3.safe_norm(d), axis=-1)
 
 
-def loss(model: IKMLP, params, task: Task, X, o, weights=None) -> Array:
-    """Paper D's eq. 5: mean of ||X - X_hat||_2 + (1 - <o, o_hat>) (weights: optional mask).
+def loss(
+    model: IKMLP,
+    params,
+    task: Task,
+    X,
+    o,
+    weights=None,
+    orientation: str = "cosine",
+    orientation_weight: float = 1.0,
+) -> Array:
+    """Paper D's eq. 5: mean of ||X - X_hat||_2 + (1 - <o, o_hat>) (weights: optional mask;
+    ``orientation="chord"`` puts ||o - o_hat|| in place of 1 - <o, o_hat>; the orientation term
+    is multiplied by ``orientation_weight`` [m], 1 in eq. 5).
     With H > 1 candidates, each pose counts its best candidate (winner-take-all, relaxed by
     ``WTA_RELAX`` times the mean over candidates); for H = 1 this is eq. 5 exactly."""
-    pos, ori = loss_terms(model, params, task, X, o)
-    per_candidate = pos + ori
+    pos, ori = loss_terms(model, params, task, X, o, orientation)
+    per_candidate = pos + orientation_weight * ori
     per = (1.0 - WTA_RELAX) * jnp.min(per_candidate, axis=-1) + WTA_RELAX * jnp.mean(
         per_candidate, axis=-1
     )

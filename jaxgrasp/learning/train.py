@@ -35,6 +35,9 @@ class TrainSettings:
     streaming: bool = False  # draw fresh poses every step instead of a fixed training set
     steps_per_epoch: int = 50  # streaming only
     checkpoint_every: int = 50  # epochs
+    # the loss's orientation term (ik_mlp.ORIENTATION_LOSSES): eq. 5's "cosine" or "chord"
+    orientation_loss: str = "cosine"
+    orientation_weight: float = 1.0  # [m] per unit of the orientation term (eq. 5: 1)
 
     def __post_init__(self):
         for name in ("epochs", "batch_size", "steps_per_epoch", "checkpoint_every"):
@@ -44,6 +47,13 @@ class TrainSettings:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if not 0 <= self.final_lr_fraction <= 1:
             raise ValueError(f"final_lr_fraction must be in [0, 1], got {self.final_lr_fraction}")
+        if not (self.orientation_weight > 0 and np.isfinite(self.orientation_weight)):
+            raise ValueError(f"orientation_weight must be positive, got {self.orientation_weight}")
+        if self.orientation_loss not in ik_mlp.ORIENTATION_LOSSES:
+            raise ValueError(
+                f"orientation_loss must be one of {ik_mlp.ORIENTATION_LOSSES}, "
+                f"got {self.orientation_loss!r}"
+            )
 
 
 @dataclasses.dataclass
@@ -88,7 +98,16 @@ class Trainer:
         }
 
     def _loss(self, params, X, o, w=None):
-        return ik_mlp.loss(self.model, params, self.task, X, o, w)
+        return ik_mlp.loss(
+            self.model,
+            params,
+            self.task,
+            X,
+            o,
+            w,
+            self.s.orientation_loss,
+            self.s.orientation_weight,
+        )
 
     def _epoch_impl(self, params, opt_state, key, X, o):
         B = self.s.batch_size
