@@ -249,6 +249,10 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             key=jax.random.key(7),
             num_seeds=1,
             max_iters=int(k),
+            # tolerances below float32 resolution: every target takes all k steps (with the
+            # default 0.1 mm a target stops once inside it, and k would not be the step count)
+            pos_tol=1e-7,
+            rot_tol=1e-6,
             fixed_joints=fixed,
             q_fixed=task.q_fixed,
             # the MLP's task: position + one axis (paper D), or the full pose for two axes
