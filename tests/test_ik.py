@@ -162,3 +162,28 @@ def test_nonfinite_q_init_and_q_fixed_never_give_nan():
     res = jg.ik(c, T, key=jax.random.key(8), fixed_joints=(3,), q_fixed=q_fixed)
     assert np.all(np.isfinite(np.asarray(res.q)))
     np.testing.assert_array_equal(res.success, [True, False, True, True])
+
+
+def test_unconverged_run_returns_its_best_iterate():
+    """With a tolerance no float32 iterate can meet, ik still returns the lowest-cost iterate, not
+    its start: three LM steps from 10 mrad off a solution land within 10 um (Gauss-Newton's
+    quadratic convergence), though no target counts as a success."""
+    c = jg.robots.load("edo")
+    q_true = c.lower + jax.random.uniform(jax.random.key(3), (32, 6)) * (c.upper - c.lower)
+    q_true = jnp.clip(q_true, c.lower + 0.1, c.upper - 0.1)
+    T = jg.fk(c, q_true)
+    start = jg.fk(c, q_true + 0.01)
+    start_err = jnp.linalg.norm(start[:, :3, 3] - T[:, :3, 3], axis=-1)
+    r = jg.ik(
+        c,
+        T,
+        key=jax.random.key(0),
+        q_init=q_true + 0.01,
+        num_seeds=1,
+        max_iters=3,
+        pos_tol=1e-12,
+        rot_tol=1e-12,
+    )
+    assert not bool(jnp.any(r.success))
+    assert float(jnp.min(start_err)) > 1e-3
+    assert float(jnp.max(r.pos_err)) < 1e-5

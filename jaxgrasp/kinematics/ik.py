@@ -198,8 +198,9 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, max_iter
             for i in range(n)
         )
 
-    def rank(cost, ok):  # converged first, then by cost
-        return jnp.where(ok, cost, cost + 1e6)
+    def before(cost_a, ok_a, cost_b, ok_b):  # a ranks before b: converged first, then by cost
+        # (lexicographic: an offset like cost + 1e6 would swallow float32 costs of ~1e-8)
+        return (ok_a & ~ok_b) | ((ok_a == ok_b) & (cost_a < cost_b))
 
     def lane_step(lane, u0):
         """One LM iteration of one seed; `lane` = (q, mu, stall, restarts, best_q, best_cost,
@@ -235,7 +236,7 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, max_iter
         cost = jnp.where(better, cost_new, cost)
         ok = jnp.where(better, converged(e_new), converged(e_w))
         mu = jnp.where(better, mu * 0.5, mu * 4.0)
-        take = rank(cost, ok) < rank(best_cost, best_ok)
+        take = before(cost, ok, best_cost, best_ok)
         best_q = tuple(jnp.where(take, a, b) for a, b in zip(q, best_q, strict=True))
         best_cost = jnp.where(take, cost, best_cost)
         best_ok = best_ok | ok
@@ -275,7 +276,8 @@ def _solve_target(chain: DHChain, T_target, key, q_fixed, q_init, tols, max_iter
 
     it, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), lanes0))
     _, _, _, _, best_q, best_cost, best_ok = lanes
-    best = jnp.argmin(rank(best_cost, best_ok))
+    # the cheapest converged seed, else the cheapest seed
+    best = jnp.argmin(jnp.where(best_ok == jnp.any(best_ok), best_cost, jnp.inf))
     q_best = jnp.stack([v[best] for v in best_q])
     w = walk(chain, q_best)
     T = jnp.stack(w.tcp.rows12()).reshape(3, 4)
