@@ -54,6 +54,19 @@ def test_loss_equals_hand_computation(task, data):
         - np.sum(np.asarray(o) * T[:, :3, 2], axis=1)
     )
     assert abs(float(ik_mlp.loss(model, params, task, X, o)) - expected) < 1e-5
+    # the chord variant: ||X - X_hat|| + w ||o - o_hat||, with o_hat the TCP's z axis
+    chord = np.mean(
+        np.linalg.norm(np.asarray(X) - T[:, :3, 3], axis=1)
+        + 0.1 * np.linalg.norm(np.asarray(o) - T[:, :3, 2], axis=1)
+    )
+    got = ik_mlp.loss(model, params, task, X, o, orientation="chord", orientation_weight=0.1)
+    assert abs(float(got) - chord) < 1e-5
+    with pytest.raises(ValueError, match="orientation must be one of"):
+        ik_mlp.loss(model, params, task, X, o, orientation="angle")
+    with pytest.raises(ValueError, match="orientation_loss must be one of"):
+        TrainSettings(orientation_loss="angle")
+    with pytest.raises(ValueError, match="orientation_weight must be positive"):
+        TrainSettings(orientation_weight=0.0)
 
 
 def test_gradients_reach_every_parameter(task, data):
@@ -175,5 +188,12 @@ def test_hypotheses_predict_the_candidate_closest_in_fk(task, data):
     np.testing.assert_allclose(q, cand[np.arange(64), best], atol=1e-6)
     expected = np.mean((1 - ik_mlp.WTA_RELAX) * per.min(1) + ik_mlp.WTA_RELAX * per.mean(1))
     assert abs(float(ik_mlp.loss(model, params, task, X, o)) - expected) < 1e-5
+    # the chord variant, winner-take-all over the candidates' ||X - X_hat|| + w ||o - o_hat||
+    chord = np.linalg.norm(np.asarray(X)[:, None] - T[..., :3, 3], axis=-1) + 0.1 * np.linalg.norm(
+        np.asarray(o)[:, None] - T[..., :3, 2], axis=-1
+    )
+    expected = np.mean((1 - ik_mlp.WTA_RELAX) * chord.min(1) + ik_mlp.WTA_RELAX * chord.mean(1))
+    got = ik_mlp.loss(model, params, task, X, o, orientation="chord", orientation_weight=0.1)
+    assert abs(float(got) - expected) < 1e-5
     with pytest.raises(ValueError, match="hypotheses"):
         IKMLP(n_out=4, hypotheses=0).init(jax.random.key(0), jnp.zeros((1, 6)))
