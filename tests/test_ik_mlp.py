@@ -197,3 +197,45 @@ def test_hypotheses_predict_the_candidate_closest_in_fk(task, data):
     assert abs(float(got) - expected) < 1e-5
     with pytest.raises(ValueError, match="hypotheses"):
         IKMLP(n_out=4, hypotheses=0).init(jax.random.key(0), jnp.zeros((1, 6)))
+
+
+def test_target_pose_and_refine(task, data):
+    """target_pose: a right-handed rotation whose task axis is o, at X. refine: 0 steps returns
+    the MLP's prediction; with all H candidates each seeds its own LM run and the returned one
+    has the lowest pos_err + 0.2 rot_err of the H runs (checked against refining each alone)."""
+    q, X, o = data
+    X, o = X[:48], o[:48]
+    T = np.asarray(ik_mlp.target_pose(task, X, o), np.float64)
+    R = T[:, :3, :3]
+    np.testing.assert_allclose(
+        R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-5
+    )
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-5)
+    np.testing.assert_allclose(R[:, :, 2], np.asarray(o), atol=1e-6)
+    np.testing.assert_allclose(T[:, :3, 3], np.asarray(X), atol=1e-7)
+    model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
+    params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
+    r0 = ik_mlp.refine(model, params, task, X, o, steps=0)
+    np.testing.assert_allclose(r0.q, ik_mlp.predict_q(model, params, task, X, o), atol=1e-6)
+    r = ik_mlp.refine(model, params, task, X, o, steps=2, candidates="all")
+    cand = ik_mlp.candidates_q(model, params, task, X, o)
+    singles = [
+        jg.ik(
+            task.chain,
+            ik_mlp.target_pose(task, X, o),
+            key=jax.random.key(0),
+            q_init=cand[:, h],
+            num_seeds=1,
+            max_iters=2,
+            pos_tol=1e-7,
+            rot_tol=1e-6,
+            fixed_joints=(3, 5),
+            q_fixed=task.q_fixed,
+            orientation_axis=2,
+        )
+        for h in range(3)
+    ]
+    score = np.stack([np.asarray(s.pos_err + 0.2 * s.rot_err) for s in singles], axis=1)
+    np.testing.assert_allclose(r.pos_err + 0.2 * r.rot_err, score.min(axis=1), rtol=1e-4, atol=1e-7)
+    with pytest.raises(ValueError, match="candidates must be"):
+        ik_mlp.refine(model, params, task, X, o, steps=1, candidates="some")

@@ -10,6 +10,7 @@ seeded by the MLP against random seeds, k steps).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 import time
 from pathlib import Path
@@ -231,39 +232,47 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     first = cfg.models[0]
     model, params, stats = per_model[first.name]
     X_te, o_te = test
-    T_target = jg.fk(chain, q_test)
-    fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
     # Throughput is timed on the test targets tiled to ``throughput_batch`` (the test set alone
-    # is too small to fill a GPU); the MLP seed's time includes the MLP's forward pass.
+    # is too small to fill a GPU); the MLP starts' time includes the MLP's forward pass.
     # The errors come from the first n_test rows of the timed batch (tiling keeps the order), so
-    # each (k, start) compiles once: a GPU compile of the solver costs more than the solve.
+    # each start compiles once (``steps`` is traced): a GPU compile costs more than the solve.
     n_test = X_te.shape[0]
     big = max(cfg.throughput_batch, n_test)
     reps = -(-big // n_test)
     tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))[:big]  # noqa: E731
-    X_big, o_big, T_big = tile(X_te), tile(o_te), tile(T_target)
-    predict = jax.jit(lambda X, o: ik_mlp.predict_q(model, params, task, X, o))
-    refine = []
-    for k in cfg.refine_steps:
-        kw = dict(
+    X_big, o_big = tile(X_te), tile(o_te)
+    T_big = ik_mlp.target_pose(task, X_big, o_big)
+    starts = [("MLP seed", "best")]
+    if first.hypotheses > 1:  # every candidate seeds its own LM run, the best one is kept
+        starts.append((f"MLP, all {first.hypotheses} candidates", "all"))
+    starts.append(("random seed", None))
+    fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
+
+    def random_start(X, o, T, k):
+        return jg.ik(
+            chain,
+            T,
             key=jax.random.key(7),
             num_seeds=1,
-            max_iters=int(k),
-            # tolerances below float32 resolution: every target takes all k steps (with the
-            # default 0.1 mm a target stops once inside it, and k would not be the step count)
-            pos_tol=1e-7,
+            max_iters=k,
+            pos_tol=1e-7,  # below float32 resolution: every target takes all k steps
             rot_tol=1e-6,
             fixed_joints=fixed,
             q_fixed=task.q_fixed,
-            # the MLP's task: position + one axis (paper D), or the full pose for two axes
             orientation_axis=task.axis if len(task.axes) == 1 else None,
         )
-        for start_name, use_mlp in (("MLP seed", True), ("random seed", False)):
 
-            def solve(X, o, T, use_mlp=use_mlp, kw=kw):
-                q_init = predict(X, o) if use_mlp else None
-                return jg.ik(chain, T, q_init=q_init, **kw)
+    def mlp_start(candidates):
+        return lambda X, o, T, k: ik_mlp.refine(
+            model, params, task, X, o, steps=k, candidates=candidates, key=jax.random.key(7)
+        )
 
+    # one jitted solver per start, the step count k traced: one compile each
+    solvers = {name: jax.jit(random_start if c is None else mlp_start(c)) for name, c in starts}
+    refine = []
+    for k in cfg.refine_steps:
+        for start_name, _ in starts:
+            solve = functools.partial(solvers[start_name], k=jax.numpy.int32(k))
             t0 = time.perf_counter()
             q_big = jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile
             t_compile = time.perf_counter() - t0

@@ -359,7 +359,8 @@ def ik(
       key: a ``jax.random`` key; the result is deterministic for a given key.
       q_init: optional (..., n) initial guess, used as the first seed (others stay random).
       num_seeds: starting configurations per target, run in parallel.
-      max_iters: LM iterations at most.
+      max_iters: LM iterations at most (an int, or a traced integer: changing it never
+        recompiles).
       pos_tol, rot_tol: success tolerances [m], [rad] (defaults 0.1 mm, 0.001 rad).
       position_only: ignore the orientation of the target.
       orientation_axis: 0, 1 or 2: match only that axis (x, y, z) of the target's rotation, e.g.
@@ -419,8 +420,12 @@ def ik(
         q_fixed = _check_broadcast(q_fixed, batch, "q_fixed")
     if int(num_seeds) < 1:
         raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
-    if int(max_iters) < 0:
+    if isinstance(max_iters, jax.core.Tracer):  # a traced bound (e.g. under jit): unchecked
+        iters = jnp.asarray(max_iters, jnp.int32)
+    elif int(max_iters) < 0:
         raise ValueError(f"max_iters must be >= 0, got {max_iters}")
+    else:
+        iters = jnp.asarray(int(max_iters), jnp.int32)
     opts = _Options(
         num_seeds=int(num_seeds),
         position_only=bool(position_only),
@@ -437,5 +442,4 @@ def ik(
             (max_step, "max_step"),
         )
     ]
-    iters = jnp.asarray(int(max_iters), jnp.int32)
     return _ik_kernel(chain, T_target, q_init, q_fixed, key, tuple(scalars), iters, opts=opts)

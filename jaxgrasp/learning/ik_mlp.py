@@ -300,6 +300,82 @@ def errors(model: IKMLP, params, task: Task, X, o):
     return errors_from_q(task, predict_q(model, params, task, X, o), X, o)
 
 
+def rotation_from_axes(task: Task, o: Float[Array, "... m"]) -> Float[Array, "... 3 3"]:
+    """A rotation (..., 3, 3) whose columns ``task.axes`` are the unit vectors in o. For one axis
+    the other two columns complete a right-handed frame (any such frame: an axis-only target
+    does not fix them); for two axes a, b the third is their cross product in right-handed
+    order, so R is the TCP rotation itself."""
+    if len(task.axes) == 1:
+        ax = task.axis
+        a = o[..., :3]
+        # a helper direction far from a: e_x, or e_y where a is close to e_x
+        helper = jnp.where(
+            jnp.abs(a[..., :1]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])
+        ).astype(a.dtype)
+        u = helper - jnp.sum(helper * a, axis=-1, keepdims=True) * a
+        u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+        cols = {ax: a, (ax + 1) % 3: u, (ax + 2) % 3: jnp.cross(a, u)}
+    else:
+        cols = {task.axes[0]: o[..., :3], task.axes[1]: o[..., 3:6]}
+        third = 3 - task.axes[0] - task.axes[1]
+        cols[third] = jnp.cross(cols[(third + 1) % 3], cols[(third + 2) % 3])
+    return jnp.stack([cols[0], cols[1], cols[2]], axis=-1)
+
+
+def target_pose(task: Task, X: Float[Array, "... 3"], o) -> Float[Array, "... 4 4"]:
+    """The (..., 4, 4) base->TCP target that (X [m], o) describe (``rotation_from_axes``)."""
+    return jg.se3.make_transform(rotation_from_axes(task, o), X)
+
+
+# Weight of the angle [rad] against the distance [m] when the refined candidates are compared
+# (jg.ik's default rot_weight).
+REFINE_ROT_WEIGHT = 0.2
+
+
+def refine(
+    model: IKMLP,
+    params,
+    task: Task,
+    X: Float[Array, "... 3"],
+    o,
+    *,
+    steps: int | Array,
+    candidates: str = "best",
+    key: Array | None = None,
+) -> jg.IKResult:
+    """The MLP's prediction refined by exactly ``steps`` Levenberg-Marquardt iterations of
+    ``jg.ik`` (one seed, the task's fixed joints held, position + the task's axes; tolerances
+    below float32 resolution, so no target stops early). ``candidates="all"`` seeds one LM run
+    from each of the H candidates and keeps the one with the lowest pos_err + 0.2 rot_err
+    (H times the LM work; for the targets whose best-in-FK candidate sits on a branch the
+    LM steps cannot leave). ``steps`` may be traced (one compile for every step count).
+    Returns an IKResult of shape (...)."""
+    if candidates not in ("best", "all"):
+        raise ValueError(f"candidates must be 'best' or 'all', got {candidates!r}")
+    chain = task.chain
+    T = target_pose(task, X, o)
+    kw = dict(
+        key=jax.random.key(0) if key is None else key,
+        num_seeds=1,
+        max_iters=steps,
+        pos_tol=1e-7,
+        rot_tol=1e-6,
+        fixed_joints=tuple(i for i in range(chain.n_joints) if i not in task.predicted),
+        q_fixed=task.q_fixed,
+        orientation_axis=task.axis if len(task.axes) == 1 else None,
+    )
+    if candidates == "best" or model.hypotheses == 1:
+        return jg.ik(chain, T, q_init=predict_q(model, params, task, X, o), **kw)
+    q_c = candidates_q(model, params, task, X, o)  # (..., H, n)
+    T_c = jnp.broadcast_to(T[..., None, :, :], q_c.shape[:-1] + (4, 4))
+    r = jg.ik(chain, T_c, q_init=q_c, **kw)
+    best = jnp.argmin(r.pos_err + REFINE_ROT_WEIGHT * r.rot_err, axis=-1)[..., None]
+    pick = lambda a: jnp.take_along_axis(  # noqa: E731
+        a, best.reshape(best.shape + (1,) * (a.ndim - best.ndim)), axis=best.ndim - 1
+    ).squeeze(best.ndim - 1)
+    return jax.tree.map(pick, r)
+
+
 def errors_from_q(task: Task, q, X, o):
     """Per-sample (position error [mm], orientation error [deg]) at joints q: the angle between
     o and the TCP axis for one axis; the geodesic angle of the full rotation for two."""
@@ -309,11 +385,5 @@ def errors_from_q(task: Task, q, X, o):
     if len(task.axes) == 1:
         cos = jnp.clip(jnp.sum(o * o_hat, axis=-1), -1.0, 1.0)
         return pos_mm, jnp.rad2deg(jnp.arccos(cos))
-    # two axes a, b (right-handed order a, b, a x b up to a sign): rebuild R and compare
-    a, b = o[..., :3], o[..., 3:6]
-    R_cols = {task.axes[0]: a, task.axes[1]: b}
-    third = 3 - task.axes[0] - task.axes[1]
-    c = jnp.cross(R_cols[(third + 1) % 3], R_cols[(third + 2) % 3])
-    R_cols[third] = c
-    R = jnp.stack([R_cols[0], R_cols[1], R_cols[2]], axis=-1)
+    R = rotation_from_axes(task, o)
     return pos_mm, jnp.rad2deg(jg.se3.rotation_angle(R, T_hat[..., :3, :3]))
