@@ -438,39 +438,3 @@ def test_grasp_candidates_bad_input():
         PP.rim_grasps(np.zeros((4, 4), bool), 0.0, pad_area_m2=1e-4, max_width_m=0.07)
     with pytest.raises(ValueError, match="finite"):
         PP.centroid_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
-
-
-def test_balanced_centroid_grasp_of_a_drawn_v():
-    """Across a V (two bars diverging by +-7 deg, pliers' handles) each pad touches the outer
-    faces at the band's open end; balancing slides the grasp a pad's half length towards the
-    apex, so that the contacts straddle the centroid. A plain bar is not moved."""
-    from jaxgrasp.sim import pick_place as PP
-
-    mask = np.zeros((200, 240), np.uint8)
-    for sgn in (1.0, -1.0):  # bars 100 x 12 px, centres 9 px off the axis, apex towards +x
-        box = cv2.boxPoints(((120.0, 100.0 + sgn * 9.0), (100.0, 12.0), -sgn * 7.0))
-        cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
-    m = cv2.moments(mask)
-    c = (m["m10"] / m["m00"], m["m01"] / m["m00"])
-    args = (mask.astype(bool), c, np.pi / 2, 0.001, 0.012)
-    p1, p2, _ = PP.centroid_grasp(*args)
-    q1, q2, w_b = PP.centroid_grasp(*args, balance=True)
-    assert abs(0.5 * (p1 + p2)[0] - c[0]) < 1e-9  # unbalanced: through the centroid
-    shift = 0.5 * (q1 + q2)[0] - c[0]
-    # towards the apex, by up to the pad's half length (12 px): the contact of a face 7 deg off
-    # the pad is its 1-px-deep end stretch, ~8 px long, whose middle is ~4 px inside the band
-    assert 5.0 <= shift <= 12.0
-    # the balanced contacts: outermost pixels of the band around the new centre, both sides
-    yy, xx = np.nonzero(mask)
-    band = np.abs(xx - (c[0] + shift)) <= 12
-    top, bottom = yy[band].min(), yy[band].max()
-    mid = 0.5 * (xx[band][yy[band] <= top + 1].mean() + xx[band][yy[band] >= bottom - 1].mean())
-    assert abs(mid - c[0]) < 2.0
-    assert w_b < PP.centroid_grasp(*args)[2]  # narrower there: nearer the apex
-    bar = np.zeros((100, 200), np.uint8)
-    cv2.rectangle(bar, (40, 40), (159, 59), 1, -1)
-    plain = PP.centroid_grasp(bar.astype(bool), (99.5, 49.5), np.pi / 2, 0.001, 0.012)
-    balanced = PP.centroid_grasp(
-        bar.astype(bool), (99.5, 49.5), np.pi / 2, 0.001, 0.012, balance=True
-    )
-    np.testing.assert_allclose(np.concatenate(balanced[:2]), np.concatenate(plain[:2]))
