@@ -259,10 +259,7 @@ def cell_mjcf(
     stroke = 0.5 * g.max_opening
     f = cfg.friction
     fj = 'damping="5" armature="0.2"'
-    # condim 4: torsional friction (0.01 m x the normal force) for the pads' compliant contact
-    # patch; rigid boxes touching an edge keep one contact point, about which nothing resists
-    # the object turning
-    pad = f'mass="0.02" friction="{g.friction!r} 0.01 0.001" condim="4" rgba="0.5 0.5 0.55 1"'
+    pad = f'mass="0.02" friction="{g.friction!r} 0.01 0.001" rgba="0.5 0.5 0.55 1"'
     bodies.append(
         f"""<body name="gripper" pos="0 0 0" gravcomp="1">
       <joint name="gx" type="slide" axis="1 0 0" damping="60" armature="0.5"/>

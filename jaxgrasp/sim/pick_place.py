@@ -94,56 +94,24 @@ def _check_mask_scale(mask, m_per_px) -> np.ndarray:
 
 
 def centroid_grasp(
-    mask: np.ndarray,
-    centroid,
-    close_dir: float,
-    m_per_px: float,
-    pad_half_length_m: float,
-    *,
-    balance: bool = False,
-    tol_m: float = 0.001,
+    mask: np.ndarray, centroid, close_dir: float, m_per_px: float, pad_half_length_m: float
 ):
     """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]: its
     contacts are the outermost ``mask`` pixels along that direction within a pad's half length
-    [m] of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band).
-
-    With ``balance``, the grasp slides along the jaws (by up to a pad's half length) until the
-    midpoint of its two contacts (the pixels within ``tol_m`` of each outermost one) lies on the
-    centroid's line. Why: where the faces are not parallel to the pads (the two handles of a V
-    such as pliers), each pad touches at one end, and the line through the two contacts is the
-    axis the object turns about when lifted; through the centroid, gravity has no lever about
-    it. For faces flush with the pads, or point-symmetric shapes, the shift is zero."""
+    [m] of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
     mask = _check_mask_scale(mask, m_per_px)
     if not np.all(np.isfinite(centroid)) or not np.isfinite(close_dir):
         raise ValueError(f"centroid and close_dir must be finite, got {centroid}, {close_dir}")
     yy, xx = np.nonzero(mask)
     d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
     u = np.array([np.cos(close_dir), np.sin(close_dir)])
-    v = np.array([-u[1], u[0]])
-    along, off = d @ u, d @ v
-    half = pad_half_length_m / m_per_px
-    tol = tol_m / m_per_px
-
-    def at(t):  # band centred t px along the jaws: (lo, hi, contacts' midpoint along v) or None
-        band = np.abs(off - t) <= half
-        if not band.any():
-            return None
-        a, o = along[band], off[band]
-        lo, hi = a.min(), a.max()
-        mid = 0.5 * (o[a <= lo + tol].mean() + o[a >= hi - tol].mean())
-        return lo, hi, mid
-
-    t_best, best = 0.0, at(0.0)
-    if best is None:
+    along, off = d @ u, d @ np.array([-u[1], u[0]])
+    band = np.abs(off) <= pad_half_length_m / m_per_px
+    if not band.any():
         return None
-    if balance:
-        for t in np.arange(-np.floor(half), np.floor(half) + 1.0):  # 1-px steps, host side
-            r = at(float(t))
-            if r is not None and (abs(r[2]), abs(t)) < (abs(best[2]), abs(t_best)):
-                t_best, best = float(t), r
-    lo, hi, _ = best
-    c = np.asarray(centroid, float) + t_best * v
-    return c + (lo - 0.5) * u, c + (hi + 0.5) * u, float((hi - lo + 1.0) * m_per_px)
+    lo, hi = along[band].min() - 0.5, along[band].max() + 0.5
+    c = np.asarray(centroid, float)
+    return c + lo * u, c + hi * u, float((hi - lo) * m_per_px)
 
 
 def rim_grasps(
@@ -366,16 +334,10 @@ class PickPlaceWorld:
             centroid = None
             if "slip" in corrections:
                 # after a slip: also the grasp through the centroid across the minor axis
-                # (least torque about the jaws; for a cross or a ring the only stable one),
-                # slid along the jaws until its contacts straddle the centroid (a V's handles)
+                # (least torque about the jaws; for a cross or a ring the only stable one)
                 centroid = np.array(mom.centroid)
                 across = centroid_grasp(
-                    det.mask,
-                    centroid,
-                    mom.theta + np.pi / 2,
-                    m_per_px,
-                    gr.pad_half[0],
-                    balance=True,
+                    det.mask, centroid, mom.theta + np.pi / 2, m_per_px, gr.pad_half[0]
                 )
                 if across is not None:
                     cands.insert(0, across)
