@@ -239,3 +239,5 @@ def test_target_pose_and_refine(task, data):
     np.testing.assert_allclose(r.pos_err + 0.2 * r.rot_err, score.min(axis=1), rtol=1e-4, atol=1e-7)
     with pytest.raises(ValueError, match="candidates must be"):
         ik_mlp.refine(model, params, task, X, o, steps=1, candidates="some")
+    with pytest.raises(ValueError, match="X must be"):
+        ik_mlp.target_pose(task, X, o[:, :2])

@@ -246,21 +246,9 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     if first.hypotheses > 1:  # every candidate seeds its own LM run, the best one is kept
         starts.append((f"MLP, all {first.hypotheses} candidates", "all"))
     starts.append(("random seed", None))
-    fixed = tuple(i for i in range(chain.n_joints) if i not in task.predicted)
 
     def random_start(X, o, T, k):
-        return jg.ik(
-            chain,
-            T,
-            key=jax.random.key(7),
-            num_seeds=1,
-            max_iters=k,
-            pos_tol=1e-7,  # below float32 resolution: every target takes all k steps
-            rot_tol=1e-6,
-            fixed_joints=fixed,
-            q_fixed=task.q_fixed,
-            orientation_axis=task.axis if len(task.axes) == 1 else None,
-        )
+        return jg.ik(chain, T, **ik_mlp.exact_steps_settings(task, k, jax.random.key(7)))
 
     def mlp_start(candidates):
         return lambda X, o, T, k: ik_mlp.refine(

@@ -324,12 +324,35 @@ def rotation_from_axes(task: Task, o: Float[Array, "... m"]) -> Float[Array, "..
 
 def target_pose(task: Task, X: Float[Array, "... 3"], o) -> Float[Array, "... 4 4"]:
     """The (..., 4, 4) base->TCP target that (X [m], o) describe (``rotation_from_axes``)."""
+    X, o = jnp.asarray(X), jnp.asarray(o)
+    if X.ndim < 1 or X.shape[-1] != 3 or o.shape != X.shape[:-1] + (3 * len(task.axes),):
+        raise ValueError(
+            f"X must be (..., 3) and o (..., {3 * len(task.axes)}) with the same leading axes, "
+            f"got {X.shape} and {o.shape}"
+        )
     return jg.se3.make_transform(rotation_from_axes(task, o), X)
 
 
 # Weight of the angle [rad] against the distance [m] when the refined candidates are compared
 # (jg.ik's default rot_weight).
 REFINE_ROT_WEIGHT = 0.2
+
+
+def exact_steps_settings(task: Task, steps, key: Array) -> dict:
+    """Keyword arguments of ``jg.ik`` for exactly ``steps`` LM iterations on the task: one seed,
+    the task's fixed joints held, position + its axes, tolerances below float32 resolution (no
+    target stops early). Shared by ``refine`` and random-seed baselines."""
+    chain = task.chain
+    return dict(
+        key=key,
+        num_seeds=1,
+        max_iters=steps,
+        pos_tol=1e-7,
+        rot_tol=1e-6,
+        fixed_joints=tuple(i for i in range(chain.n_joints) if i not in task.predicted),
+        q_fixed=task.q_fixed,
+        orientation_axis=task.axis if len(task.axes) == 1 else None,
+    )
 
 
 def refine(
@@ -354,16 +377,7 @@ def refine(
         raise ValueError(f"candidates must be 'best' or 'all', got {candidates!r}")
     chain = task.chain
     T = target_pose(task, X, o)
-    kw = dict(
-        key=jax.random.key(0) if key is None else key,
-        num_seeds=1,
-        max_iters=steps,
-        pos_tol=1e-7,
-        rot_tol=1e-6,
-        fixed_joints=tuple(i for i in range(chain.n_joints) if i not in task.predicted),
-        q_fixed=task.q_fixed,
-        orientation_axis=task.axis if len(task.axes) == 1 else None,
-    )
+    kw = exact_steps_settings(task, steps, jax.random.key(0) if key is None else key)
     if candidates == "best" or model.hypotheses == 1:
         return jg.ik(chain, T, q_init=predict_q(model, params, task, X, o), **kw)
     q_c = candidates_q(model, params, task, X, o)  # (..., H, n)
