@@ -73,6 +73,11 @@ def _bench_kinematics(args: argparse.Namespace) -> int:
         kwargs["ik_batches"] = args.ik_batches
     if args.repeats:
         kwargs["repeats"] = args.repeats
+    if args.min_seconds is not None:
+        if args.min_seconds < 0:
+            print(f"error: --min-seconds must be >= 0, got {args.min_seconds}", file=sys.stderr)
+            return 2
+        kwargs["min_seconds"] = args.min_seconds
     result = bk.run(
         args.robot, anchors=not args.no_anchors, progress=not args.no_progress, **kwargs
     )
@@ -182,6 +187,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_kin.add_argument("--ik-batches", type=_parse_batches, help="ik batch sizes, e.g. 1e3,1e5")
     p_kin.add_argument("--repeats", type=int, help="timed repeats per case (median is reported)")
+    p_kin.add_argument(
+        "--min-seconds",
+        type=float,
+        help="time calls per case until they add up to this (default 0.3 on a GPU, 0 on a CPU)",
+    )
     p_kin.add_argument(
         "--ik-success",
         type=int,

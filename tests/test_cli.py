@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -56,10 +57,34 @@ def test_bench_writes_json(tmp_path, capsys):
     assert len(result["ik_success"]) == 5 and "| edo |" in capsys.readouterr().out
 
 
+def test_timer_runs_until_min_seconds():
+    """The bench times at least `repeats` calls, more until they add up to `min_seconds`."""
+    from jaxgrasp.bench.kinematics import MAX_CALLS, _median_seconds
+
+    calls = []
+
+    def fn():
+        calls.append(1)
+        time.sleep(0.01)
+        return len(calls)
+
+    t, last = _median_seconds(fn, repeats=3, sync=lambda _: None)
+    assert len(calls) == 4 and last == 4 and t >= 0.01  # warm-up + 3
+    calls.clear()
+    _median_seconds(fn, repeats=1, sync=lambda _: None, min_seconds=0.1)
+    # warm-up + sleeps of >= 10 ms until they reach 0.1 s: at most 10, more than 1 unless the
+    # machine stalls a single 10 ms sleep past 50 ms
+    assert 4 <= len(calls) <= 11
+    calls.clear()
+    _median_seconds(lambda: calls.append(1), repeats=1, sync=lambda _: None, min_seconds=1e9)
+    assert len(calls) == MAX_CALLS + 1
+
+
 def test_bad_arguments():
     with pytest.raises(SystemExit):
         cli.main(["bench", "kinematics", "--fk-batches", "ten"])
     assert cli.main(["bench", "kinematics", "--robot", "kuka"]) == 2
+    assert cli.main(["bench", "kinematics", "--min-seconds", "-1"]) == 2
     with pytest.raises(SystemExit, match="--trial-batch"):
         cli.main(["bench", "grasp", "--trial-batch", "0"])
 

@@ -23,8 +23,11 @@ def test_join_tile_puts_value_j_in_column_j():
     np.testing.assert_array_equal(tile, np.tile(np.r_[np.arange(11.0), np.zeros(5)], (3, 1)))
 
 
-@pytest.mark.parametrize("name", ["edo", "melfa_rv3sd"])
-def test_pallas_fk_and_jacobian_match_oracle(name):
+@pytest.mark.parametrize(
+    "name, q_load", [("edo", "scalar"), ("melfa_rv3sd", "scalar"), ("edo", "tile")]
+)
+def test_pallas_fk_and_jacobian_match_oracle(name, q_load, monkeypatch):
+    monkeypatch.setattr(pallas_gpu, "Q_LOAD", q_load)
     c = jg.robots.load(name)
     q = random_q(c, 300, seed=4).astype(np.float32)  # 300: the last block is partial
     T = pallas_gpu.rows_call(c, jnp.asarray(q), fkm._pose_entries, 16, interpret=True)
@@ -34,6 +37,14 @@ def test_pallas_fk_and_jacobian_match_oracle(name):
     J = pallas_gpu.rows_call(c, jnp.asarray(q), fkm._jacobian_entries, 36, interpret=True)
     J_xla = fkm._xla_rows(fkm._jacobian_entries)(c, jnp.asarray(q))
     np.testing.assert_allclose(np.asarray(J), np.asarray(J_xla), atol=2e-6)
+
+
+def test_pallas_bad_q_load_mode_is_named(monkeypatch):
+    monkeypatch.setattr(pallas_gpu, "Q_LOAD", "rows")
+    c = jg.robots.load("edo")
+    q = jnp.zeros((4, 6), jnp.float32)
+    with pytest.raises(ValueError, match="JAXGRASP_PALLAS_QLOAD"):
+        pallas_gpu.rows_call(c, q, fkm._pose_entries, 16, interpret=True)
 
 
 def test_pallas_modified_dh_with_tool():

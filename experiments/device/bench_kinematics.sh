@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU run of issue 2, in one script for the device machine (H100): the kinematics benchmark
-# with its anchors, the IK bar on 10,000 targets per robot, and the fk / jacobian time breakdown.
+# with its anchors, the IK bar on 10,000 targets per robot, the fk / jacobian time breakdown, and
+# the Pallas kernels with either q load (fk_pallas.py).
 # Writes into $OUT (or out/). Call it through the device tool with carry [".whl"], after putting
 # these CPython 3.12 manylinux wheels into .whl/ (47 MB; pip download --no-deps with the
 # platform flags of ../shared/device/wheels.sh):
@@ -22,3 +23,7 @@ python3 -m jaxgrasp.cli bench kinematics --no-progress --ik-success 10000 \
   | tee "$out/bench_kinematics_gpu.md"
 python3 experiments/device/fk_breakdown.py 2>&1 | grep -v "import warp\|import mujoco_warp" \
   | tee "$out/fk_breakdown_gpu.txt"
+for mode in scalar tile; do
+  python3 experiments/device/fk_pallas.py auto 4 $mode 2>&1 \
+    | grep -v "import warp\|import mujoco_warp" | tee -a "$out/fk_pallas_gpu.txt"
+done

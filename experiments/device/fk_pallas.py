@@ -1,8 +1,9 @@
 """GPU check of the single-pass Pallas kernels (jaxgrasp/kinematics/pallas_gpu.py): time and
 max deviation of jg.fk / jg.jacobian against the XLA kernels at batch 1e7, for one
-(BLOCK, NUM_WARPS) setting given on the command line.
+(BLOCK, NUM_WARPS[, Q_LOAD]) setting given on the command line (BLOCK "auto": per tile width).
 
     PYTHONPATH=. python3 experiments/device/fk_pallas.py 128 4
+    PYTHONPATH=. python3 experiments/device/fk_pallas.py auto 4 tile
 """
 
 import importlib
@@ -19,8 +20,8 @@ from jaxgrasp.kinematics import pallas_gpu
 fkm = importlib.import_module("jaxgrasp.kinematics.fk")
 
 
-def main(block: int, warps: int, B: int = 10**7):
-    pallas_gpu.BLOCK, pallas_gpu.NUM_WARPS = block, warps
+def main(block: int | None, warps: int, q_load: str = "scalar", B: int = 10**7):
+    pallas_gpu.BLOCK, pallas_gpu.NUM_WARPS, pallas_gpu.Q_LOAD = block, warps, q_load
     chain = jg.robots.load("edo")
     q = chain.lower + jax.random.uniform(jax.random.key(0), (B, 6)) * (chain.upper - chain.lower)
     xla_fk = jax.jit(lambda q: fkm._xla_rows(fkm._pose_entries)(chain, q).reshape(B, 4, 4))
@@ -32,7 +33,7 @@ def main(block: int, warps: int, B: int = 10**7):
     J = jg.jacobian(chain, q)
     err_jac = float(jnp.max(jnp.abs(J - xla_jac(q))))
     print(
-        f"BLOCK={block} warps={warps}: first fk call {t_compile:.1f} s, "
+        f"BLOCK={block or 'auto'} warps={warps} q_load={q_load}: first fk call {t_compile:.1f} s, "
         f"max |pallas - xla| fk {err_fk:.1e}, jacobian {err_jac:.1e}"
     )
     for name, f in (
@@ -48,4 +49,8 @@ def main(block: int, warps: int, B: int = 10**7):
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]), int(sys.argv[2]))
+    main(
+        None if sys.argv[1] == "auto" else int(sys.argv[1]),
+        int(sys.argv[2]),
+        sys.argv[3] if len(sys.argv) > 3 else "scalar",
+    )

@@ -7,10 +7,15 @@ Measured in one run on one device (DESIGN.md, "how we measure"):
   * ``pytorch_kinematics`` (if importable): forward_kinematics, jacobian, PseudoInverseIK
     (its defaults, with num_retries=10, which it requires; success at its own 1 mm / 0.01 rad).
 
-Timing: one warm-up call (compilation excluded), then the median of ``repeats`` calls, each ended
-by ``block_until_ready`` (``torch.cuda.synchronize`` for torch). The memory floor of a kernel is
-(bytes in + bytes out) / bandwidth, with the bandwidth measured in the same run by a
-device-to-device copy; ``of_floor`` = measured throughput / floor throughput.
+Timing: one warm-up call (compilation excluded), then the median of at least ``repeats`` calls,
+each ended by ``block_until_ready`` (``torch.cuda.synchronize`` for torch); calls go on until they
+add up to ``min_seconds`` (GPU_MIN_SECONDS on a GPU, at most ``MAX_CALLS`` calls). Why: the median
+of five calls of the ~1 ms fk kernel at 1e7 read between 7.9e9 and 1.13e10 poses/s on the H100
+from lease to lease; five millisecond calls after an idle gap are at the mercy of clock ramp-up and
+launch jitter, a median over a sustained stretch of back-to-back calls much less so.
+
+The memory floor of a kernel is (bytes in + bytes out) / bandwidth, with the bandwidth measured in
+the same run by a device-to-device copy; ``of_floor`` = measured throughput / floor throughput.
 """
 
 from __future__ import annotations
@@ -32,14 +37,23 @@ import jaxgrasp as jg
 FLOAT_BYTES = 4
 
 
+MAX_CALLS = 1000  # cap on timed calls per measurement (min_seconds of a fast kernel)
+GPU_MIN_SECONDS = 0.3  # sustained load per measurement on a GPU (clocks settle well within it)
+
+
 def _median_seconds(
-    fn: Callable[..., object], *args, repeats: int, sync: Callable[[object], None]
+    fn: Callable[..., object],
+    *args,
+    repeats: int,
+    sync: Callable[[object], None],
+    min_seconds: float = 0.0,
 ) -> tuple[float, object]:
-    """(median wall time [s] of fn(*args) over `repeats` calls after one warm-up, last output)."""
+    """(median wall time [s] of fn(*args), last output): one warm-up call, then at least
+    ``repeats`` timed calls, more until their total reaches ``min_seconds`` (<= MAX_CALLS)."""
     out = fn(*args)  # warm-up: compile / allocate
     sync(out)
-    times = []
-    for _ in range(repeats):
+    times: list[float] = []
+    while len(times) < repeats or (sum(times) < min_seconds and len(times) < MAX_CALLS):
         t0 = time.perf_counter()
         out = fn(*args)
         sync(out)
@@ -51,18 +65,23 @@ def _jax_sync(out) -> None:
     jax.block_until_ready(out)
 
 
-def median_seconds_jax(fn: Callable[..., object], *args, repeats: int = 9) -> float:
-    """Median wall time [s] of the JAX call fn(*args) over ``repeats`` calls after one warm-up,
-    each synchronised with block_until_ready (for the timing scripts of experiments/device)."""
-    return _median_seconds(fn, *args, repeats=repeats, sync=_jax_sync)[0]
+def median_seconds_jax(
+    fn: Callable[..., object], *args, repeats: int = 9, min_seconds: float = GPU_MIN_SECONDS
+) -> float:
+    """Median wall time [s] of the JAX call fn(*args) after one warm-up, over at least
+    ``repeats`` calls and ``min_seconds`` of them, each synchronised with block_until_ready (for
+    the timing scripts of experiments/device)."""
+    return _median_seconds(fn, *args, repeats=repeats, sync=_jax_sync, min_seconds=min_seconds)[0]
 
 
-def measure_copy_bandwidth(n_bytes: int = 1 << 30, repeats: int = 5) -> float:
+def measure_copy_bandwidth(
+    n_bytes: int = 1 << 30, repeats: int = 5, min_seconds: float = 0.0
+) -> float:
     """Device-to-device copy bandwidth [B/s], counting bytes read plus bytes written."""
     n = n_bytes // FLOAT_BYTES
     x = jnp.ones((n,), jnp.float32)
     copy = jax.jit(lambda a: a + 1.0)  # read n, write n: the same traffic pattern as our kernels
-    t, _ = _median_seconds(copy, x, repeats=repeats, sync=_jax_sync)
+    t, _ = _median_seconds(copy, x, repeats=repeats, sync=_jax_sync, min_seconds=min_seconds)
     return 2 * n * FLOAT_BYTES / t
 
 
@@ -129,17 +148,26 @@ def run(
     anchor_max_batch: int = 10**6,
     pk_ik_max_batch: int = 10**4,
     repeats: int = 5,
+    min_seconds: float | None = None,
     anchors: bool = True,
     progress: bool = True,
 ) -> dict:
-    """Run the benchmark and return {"device", "versions", "rows", ...} (see module docstring)."""
+    """Run the benchmark and return {"device", "versions", "rows", ...} (see module docstring).
+
+    ``min_seconds``: timed calls per measurement go on until they add up to this much (default
+    GPU_MIN_SECONDS on a GPU, 0 elsewhere: the CPU's clock needs no ramp and its calls are slow).
+    """
     from tqdm import tqdm
 
     chain = jg.robots.load(robot)
     n = chain.n_joints
     dev = jax.devices()[0]
     on_gpu = dev.platform == "gpu"
-    bandwidth = measure_copy_bandwidth((1 << 30) if on_gpu else (1 << 27), repeats)
+    if min_seconds is None:
+        min_seconds = GPU_MIN_SECONDS if on_gpu else 0.0
+    if not (min_seconds >= 0.0):
+        raise ValueError(f"min_seconds must be >= 0, got {min_seconds}")
+    bandwidth = measure_copy_bandwidth((1 << 30) if on_gpu else (1 << 27), repeats, min_seconds)
     rows = _Rows(bandwidth)
     fk_bytes = (n + 16) * FLOAT_BYTES  # q in, 4x4 out
     jac_bytes = (n + 6 * n) * FLOAT_BYTES
@@ -161,7 +189,7 @@ def run(
     dh_fk = jax.jit(jax.vmap(_dh_matmul_fk(chain)))
     dh_jac = jax.jit(jax.vmap(jax.jacfwd(_dh_matmul_fk(chain))))
 
-    jax_timer = dict(repeats=repeats, sync=_jax_sync)
+    jax_timer = dict(repeats=repeats, sync=_jax_sync, min_seconds=min_seconds)
     desc = f"bench kinematics ({robot}, {dev.platform})"
     for op, batch in tqdm(plan, desc=desc, disable=not progress):
         q = sample_q(batch)
@@ -182,6 +210,7 @@ def run(
                         q_t,
                         repeats=repeats,
                         sync=_torch_sync(torch),
+                        min_seconds=min_seconds,
                     )
                     rows.add(op, "pytorch_kinematics", batch, t, fk_bytes)
         elif op == "jacobian":
@@ -194,7 +223,11 @@ def run(
                     pk, torch, pk_chain = pk_mod
                     q_t = torch.tensor(np.asarray(q), device=pk_chain.device)
                     t, _ = _median_seconds(
-                        pk_chain.jacobian, q_t, repeats=repeats, sync=_torch_sync(torch)
+                        pk_chain.jacobian,
+                        q_t,
+                        repeats=repeats,
+                        sync=_torch_sync(torch),
+                        min_seconds=min_seconds,
                     )
                     rows.add(op, "pytorch_kinematics", batch, t, jac_bytes)
         else:
@@ -219,7 +252,11 @@ def run(
                 limits = torch.stack([pk_chain.low, pk_chain.high], 1)
                 solver = pk.PseudoInverseIK(pk_chain, joint_limits=limits, num_retries=10)
                 t, sol = _median_seconds(
-                    solver.solve, target, repeats=max(1, min(repeats, 3)), sync=_torch_sync(torch)
+                    solver.solve,
+                    target,
+                    repeats=max(1, min(repeats, 3)),
+                    sync=_torch_sync(torch),
+                    min_seconds=min_seconds,
                 )
                 rows.add(
                     op,
@@ -238,6 +275,7 @@ def run(
         copy_bandwidth_bytes_per_s=bandwidth,
         bytes_per_item=dict(fk=fk_bytes, jacobian=jac_bytes, ik=ik_bytes),
         repeats=repeats,
+        min_seconds=min_seconds,
         versions=versions(),
         rows=rows.rows,
     )

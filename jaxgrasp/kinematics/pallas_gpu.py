@@ -36,6 +36,9 @@ BLOCK: int | None = (
 )
 # Warps per program (H100: 4 beat 8 for both kernels, experiments/results/fk_pallas_h100.txt).
 NUM_WARPS = int(os.environ.get("JAXGRASP_PALLAS_WARPS", "4"))
+# How a program reads its q rows: "scalar" = n strided (BLOCK,) loads, one per joint; "tile" =
+# one masked (BLOCK, 2^k >= n) tile load (contiguous rows), columns picked out by masked sums.
+Q_LOAD = os.environ.get("JAXGRASP_PALLAS_QLOAD", "scalar")
 # The Pallas path can be switched off (JAXGRASP_PALLAS=0) to compare against the XLA kernels.
 ENABLED = os.environ.get("JAXGRASP_PALLAS", "1") != "0"
 # Tests set this to run the Pallas kernels through the interpreter on any backend.
@@ -124,10 +127,23 @@ def block_for(width: int) -> int:
     return 256 if width <= 16 else 128
 
 
+def _load_q(q_ref, rows, valid, n: int, mode: str) -> list:
+    """The n joint columns of the rows ``rows`` of the flat (B * n,) q, as (BLOCK,) arrays."""
+    if mode == "scalar":
+        return [pl_triton.load(q_ref.at[rows * n + j], mask=valid, other=0.0) for j in range(n)]
+    if mode != "tile":
+        raise ValueError(f"JAXGRASP_PALLAS_QLOAD must be 'scalar' or 'tile', got {mode!r}")
+    width = 1 << max(n - 1, 1).bit_length()
+    cols = jnp.arange(width, dtype=jnp.int32)
+    mask = valid[:, None] & (cols < n)[None, :]
+    tile = pl_triton.load(q_ref.at[rows[:, None] * n + cols[None, :]], mask=mask, other=0.0)
+    return [jnp.sum(jnp.where(cols[None, :] == j, tile, 0.0), axis=1) for j in range(n)]
+
+
 def _kernel(p_ref, q_ref, o_ref, *, n, convention, batch, n_out, width, block, entries_fn):
     rows = pl.program_id(0) * block + jnp.arange(block, dtype=jnp.int32)
     valid = rows < batch
-    q = [pl_triton.load(q_ref.at[rows * n + j], mask=valid, other=0.0) for j in range(n)]
+    q = _load_q(q_ref, rows, valid, n, Q_LOAD)
     values = entries_fn(_unpack(p_ref, n, convention), q)
     # entries that do not depend on q (constants of the chain) come back as scalars
     tile = join_tile([jnp.broadcast_to(v, (block,)).astype(jnp.float32) for v in values], width)
