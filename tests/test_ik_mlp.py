@@ -154,6 +154,19 @@ def test_bad_task_arguments():
         Trainer(IKMLP(n_out=6), make_task(chain), TrainSettings(batch_size=4096), n_train=100)
 
 
+@pytest.mark.parametrize("angle_rad", [1e-5, 1e-4, 0.3])
+def test_orientation_error_resolves_small_angles(angle_rad):
+    """The approach-axis error is the angle to a vector turned by a known angle (closed form),
+    also below float32's arccos resolution (~3.5e-4 rad)."""
+    chain = jg.robots.load("edo")
+    task = make_task(chain, fixed_joints={3: 0.0, 5: 0.0})
+    q, X, o = ik_mlp.dataset(task, jax.random.key(5), 8)
+    T = jg.fk(chain, q)  # turn o = TCP z about the TCP x axis (perpendicular to it)
+    o_turned = np.cos(angle_rad) * T[:, :3, 2] + np.sin(angle_rad) * T[:, :3, 1]
+    _, rot_deg = ik_mlp.errors_from_q(task, q, X, jnp.asarray(o_turned, jnp.float32))
+    np.testing.assert_allclose(np.asarray(rot_deg), np.rad2deg(angle_rad), rtol=0.02)
+
+
 def test_six_joint_full_pose_variant():
     """All joints from position + two TCP axes; the orientation error is the geodesic angle."""
     chain = jg.robots.load("edo")

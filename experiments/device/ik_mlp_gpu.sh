@@ -19,4 +19,4 @@ python3 -m jaxgrasp.cli reproduce ik-mlp --config "$cfg" --no-progress --out "/t
   2>&1 | grep --line-buffered -v "import warp\|import mujoco_warp" | tee "$out/$name.log"
 cp "/tmp/$name/results.json" "$out/$name.json"
 cp "/tmp/$name/report.md" "$out/$name.md"
-cp /tmp/$name/*.png "$out/" 2>/dev/null || true
+for f in /tmp/$name/*.png; do cp "$f" "$out/${name}_$(basename "$f")"; done

@@ -397,7 +397,9 @@ def errors_from_q(task: Task, q, X, o):
     X_hat, o_hat = pose_features(task, T_hat)
     pos_mm = 1e3 * jnp.linalg.norm(X - X_hat, axis=-1)
     if len(task.axes) == 1:
-        cos = jnp.clip(jnp.sum(o * o_hat, axis=-1), -1.0, 1.0)
-        return pos_mm, jnp.rad2deg(jnp.arccos(cos))
+        # atan2(|o x o_hat|, <o, o_hat>), not arccos(<o, o_hat>): in float32 the cosine of small
+        # angles rounds to 1 in steps of 6e-8, so arccos cannot resolve angles below ~0.02 deg
+        sin = jnp.linalg.norm(jnp.cross(o, o_hat), axis=-1)
+        return pos_mm, jnp.rad2deg(jnp.arctan2(sin, jnp.sum(o * o_hat, axis=-1)))
     R = rotation_from_axes(task, o)
     return pos_mm, jnp.rad2deg(jg.se3.rotation_angle(R, T_hat[..., :3, :3]))
