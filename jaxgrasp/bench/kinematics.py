@@ -38,7 +38,7 @@ FLOAT_BYTES = 4
 
 
 MAX_CALLS = 1000  # cap on timed calls per measurement (min_seconds of a fast kernel)
-GPU_MIN_SECONDS = 0.3  # sustained load per measurement on a GPU (clocks settle well within it)
+GPU_MIN_SECONDS = 0.3  # back-to-back calls per measurement on a GPU (module docstring: why)
 
 
 def _median_seconds(

@@ -71,13 +71,18 @@ class _ScalarChain(NamedTuple):
     n_joints: int
 
 
+def _pow2_at_least(m: int) -> int:
+    """The smallest power of two >= m (and >= 2): a Triton tile width."""
+    return 1 << max(m - 1, 1).bit_length()
+
+
 def pack_params(chain: DHChain):
     """sign, offset, alpha, d, a (n each) and the tool's top 12 entries -> one (P,) float32
     vector, P a power of two (the kernel reads it with scalar loads)."""
     v = jnp.concatenate(
         [chain.sign, chain.offset, chain.alpha, chain.d, chain.a, chain.tool[:3].reshape(12)]
     ).astype(jnp.float32)
-    size = 1 << max(int(v.shape[0]) - 1, 1).bit_length()
+    size = _pow2_at_least(int(v.shape[0]))
     return jnp.pad(v, (0, size - v.shape[0]))
 
 
@@ -133,7 +138,7 @@ def _load_q(q_ref, rows, valid, n: int, mode: str) -> list:
         return [pl_triton.load(q_ref.at[rows * n + j], mask=valid, other=0.0) for j in range(n)]
     if mode != "tile":
         raise ValueError(f"JAXGRASP_PALLAS_QLOAD must be 'scalar' or 'tile', got {mode!r}")
-    width = 1 << max(n - 1, 1).bit_length()
+    width = _pow2_at_least(n)
     cols = jnp.arange(width, dtype=jnp.int32)
     mask = valid[:, None] & (cols < n)[None, :]
     tile = pl_triton.load(q_ref.at[rows[:, None] * n + cols[None, :]], mask=mask, other=0.0)
@@ -157,7 +162,7 @@ def rows_call(chain: DHChain, q_flat, entries_fn, n_out: int, *, interpret: bool
     """Run ``entries_fn(scalar_chain, q_list) -> n_out scalars per pose`` over q_flat (B, n)
     float32 in one Pallas kernel; returns (B, n_out) float32."""
     batch, n = q_flat.shape
-    width = 1 << max(n_out - 1, 1).bit_length()
+    width = _pow2_at_least(n_out)
     block = block_for(width)
     kernel = functools.partial(
         _kernel,
