@@ -252,5 +252,28 @@ def test_target_pose_and_refine(task, data):
     np.testing.assert_allclose(r.pos_err + 0.2 * r.rot_err, score.min(axis=1), rtol=1e-4, atol=1e-7)
     with pytest.raises(ValueError, match="candidates must be"):
         ik_mlp.refine(model, params, task, X, o, steps=1, candidates="some")
+    # repair: the `cap` worst targets still above tolerance are solved again by jg.ik's
+    # multi-seed LM (an untrained network leaves nearly all of them above it after 2 steps);
+    # every other target keeps its 2-step result
+    cap = 6
+    rr = ik_mlp.refine(model, params, task, X, o, steps=2, candidates="all", repair=cap)
+    above = (np.asarray(r.pos_err) > 1e-5) | (np.asarray(r.rot_err) > 1e-4)
+    assert above.sum() > cap
+    score = np.asarray(r.pos_err + 0.2 * r.rot_err)
+    fixed = np.argsort(-np.where(above, score, -1.0))[:cap]
+    rest = np.setdiff1d(np.arange(48), fixed)
+    np.testing.assert_array_equal(np.asarray(rr.q)[rest], np.asarray(r.q)[rest])
+    # the repaired ones are solved, by an FK oracle independent of the solver's own errors
+    T_hat = dh_oracle.fk(task.chain, np.asarray(rr.q, np.float64)[fixed])
+    np.testing.assert_allclose(T_hat[:, :3, 3], np.asarray(X)[fixed], atol=1e-4)
+    cos = np.sum(T_hat[:, :3, 2] * np.asarray(o)[fixed], axis=-1)
+    assert np.all(cos > np.cos(1e-3))
+    # batch axes are kept
+    r2d = ik_mlp.refine(
+        model, params, task, X.reshape(6, 8, 3), o.reshape(6, 8, 3), steps=2, repair=cap
+    )
+    assert r2d.q.shape == (6, 8, 6) and np.all(np.isfinite(np.asarray(r2d.q)))
+    with pytest.raises(ValueError, match="repair must be"):
+        ik_mlp.refine(model, params, task, X, o, steps=1, repair=-1)
     with pytest.raises(ValueError, match="X must be"):
         ik_mlp.target_pose(task, X, o[:, :2])

@@ -74,7 +74,9 @@ class Config:
     models: list[ModelConfig] = dataclasses.field(default_factory=list)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2])
     refine_steps: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 5])
-    throughput_batch: int = 100_000  # targets per timed refinement call
+    throughput_batch: int = 100_000  # targets per timed refinement call (at least)
+    # share of the timed batch that refine(repair=...) may solve again (0: no repair start)
+    refine_repair_share: float = 0.005
     quick: list[str] = dataclasses.field(default_factory=list)  # overrides applied by --quick
 
     def __post_init__(self):
@@ -89,6 +91,10 @@ class Config:
         if not 0 < self.data.train_fraction < 1:
             raise ValueError(
                 f"data.train_fraction must be in (0, 1), got {self.data.train_fraction}"
+            )
+        if not 0 <= self.refine_repair_share <= 1:
+            raise ValueError(
+                f"refine_repair_share must be in [0, 1], got {self.refine_repair_share}"
             )
         if self.throughput_batch < 1:
             raise ValueError(f"throughput_batch must be >= 1, got {self.throughput_batch}")
@@ -168,12 +174,107 @@ def _model(m: ModelConfig, task: ik_mlp.Task) -> IKMLP:
     )
 
 
+# Refined targets above this position error [mm] count as the refinement's tail.
+REFINE_TAIL_MM = 0.01
+
+
+def _refinement(cfg: Config, task, model, params_by_seed: dict, test, t_start, progress) -> list:
+    """LM refinement of each seed's MLP against random seeds, k steps each: a list of entries
+    {seed, k, start, pos, rot (mean/median/p95), share_above, solves_per_s, throughput_batch}.
+
+    Timed on the test targets tiled to a whole multiple of the test set >= ``throughput_batch``
+    (the test set alone is too small to fill a GPU); the MLP starts' time includes the MLP's
+    forward pass. The errors are those of every timed target (each test pose ``reps`` times), so
+    a start whose result depends on the batch (the repair's fixed capacity) is measured as timed.
+    One jitted solver per start with the parameters and the step count k traced: one compile
+    each (a GPU compile costs more than the solve)."""
+    chain = task.chain
+    first = cfg.models[0]
+    X_te, o_te = test
+    n_test = X_te.shape[0]
+    reps = max(1, -(-cfg.throughput_batch // n_test))
+    big = reps * n_test
+    tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))  # noqa: E731
+    X_big, o_big = tile(X_te), tile(o_te)
+    T_big = ik_mlp.target_pose(task, X_big, o_big)
+    repair = int(np.ceil(cfg.refine_repair_share * big))
+    starts = [("MLP seed", "best", 0)]
+    if first.hypotheses > 1:  # every candidate seeds its own LM run, the best one is kept
+        starts.append((f"MLP, all {first.hypotheses} candidates", "all", 0))
+    if repair > 0:  # then up to `repair` targets still above tolerance are solved again
+        starts.append(
+            (
+                (f"MLP, all {first.hypotheses} candidates" if first.hypotheses > 1 else "MLP seed")
+                + f", repair of <= {cfg.refine_repair_share:.1%}",
+                "all" if first.hypotheses > 1 else "best",
+                repair,
+            )
+        )
+    starts.append(("random seed", None, 0))
+
+    def random_start(params, X, o, T, k):
+        return jg.ik(chain, T, **ik_mlp.exact_steps_settings(task, k, jax.random.key(7)))
+
+    def mlp_start(candidates, repair):
+        return lambda params, X, o, T, k: ik_mlp.refine(
+            model,
+            params,
+            task,
+            X,
+            o,
+            steps=k,
+            candidates=candidates,
+            key=jax.random.key(7),
+            repair=repair,
+        )
+
+    solvers = {
+        name: jax.jit(random_start if c is None else mlp_start(c, rep)) for name, c, rep in starts
+    }
+    out = []
+    for seed, params in params_by_seed.items():
+        for k in cfg.refine_steps:
+            for start_name, _, _ in starts:
+                solve = functools.partial(solvers[start_name], params, k=jax.numpy.int32(k))
+                t0 = time.perf_counter()
+                q_big = jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile
+                t_first = time.perf_counter() - t0
+                pos_mm, rot_deg = (
+                    np.asarray(v) for v in ik_mlp.errors_from_q(task, q_big, X_big, o_big)
+                )
+                times = []
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    jax.block_until_ready(solve(X_big, o_big, T_big).q)
+                    times.append(time.perf_counter() - t0)
+                entry = {
+                    "seed": int(seed),
+                    "k": int(k),
+                    "start": start_name,
+                    "pos": _percentiles(pos_mm),
+                    "rot": _percentiles(rot_deg),
+                    "share_above": float(np.mean(pos_mm > REFINE_TAIL_MM)),
+                    "solves_per_s": big / float(np.median(times)),
+                    "throughput_batch": big,
+                }
+                out.append(entry)
+                if not progress:  # a line per solver setting in unattended logs
+                    print(
+                        f"refine seed {seed}, {start_name} + {k} LM steps: "
+                        f"{entry['pos']['mean']:.4f} mm, {entry['share_above']:.2e} above "
+                        f"{REFINE_TAIL_MM} mm, {entry['solves_per_s']:.3g} solves/s (first call "
+                        f"{t_first:.1f} s), {time.perf_counter() - t_start:.0f} s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+    return out
+
+
 def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     """Run every model x seed of the config, write results.json, report.md and figures."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     task = _task(cfg)
-    chain = task.chain
     n_train, train, test, q_test = _split(cfg, task)
     settings = TrainSettings(**dataclasses.asdict(cfg.train))
     rows, curves, per_model = [], {}, {}
@@ -202,7 +303,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             )
             hist.append(res.history)
             params_by_seed[seed] = res.params
-        per_model[m.name] = (model, params_by_seed[cfg.seeds[0]], stats)
+        per_model[m.name] = (model, params_by_seed, stats)
         curves[m.name] = {k: np.stack([h[k] for h in hist]) for k in hist[0]}
         for quantity, unit, paper in (
             ("pos", "mm", m.paper_pos_mm),
@@ -228,80 +329,36 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                     float(vals.std(ddof=1)) if len(vals) > 1 else 0.0,
                 )
             )
-    # Beyond the paper: LM refinement from the MLP's guess vs from a random seed (first model).
+    # Beyond the paper: LM refinement from the MLP's guess vs from a random seed (first model,
+    # every seed).
     first = cfg.models[0]
-    model, params, stats = per_model[first.name]
-    X_te, o_te = test
-    # Throughput is timed on the test targets tiled to ``throughput_batch`` (the test set alone
-    # is too small to fill a GPU); the MLP starts' time includes the MLP's forward pass.
-    # The errors come from the first n_test rows of the timed batch (tiling keeps the order), so
-    # each start compiles once (``steps`` is traced): a GPU compile costs more than the solve.
-    n_test = X_te.shape[0]
-    big = max(cfg.throughput_batch, n_test)
-    reps = -(-big // n_test)
-    tile = lambda a: jax.numpy.tile(a, (reps,) + (1,) * (a.ndim - 1))[:big]  # noqa: E731
-    X_big, o_big = tile(X_te), tile(o_te)
-    T_big = ik_mlp.target_pose(task, X_big, o_big)
-    starts = [("MLP seed", "best")]
-    if first.hypotheses > 1:  # every candidate seeds its own LM run, the best one is kept
-        starts.append((f"MLP, all {first.hypotheses} candidates", "all"))
-    starts.append(("random seed", None))
-
-    def random_start(X, o, T, k):
-        return jg.ik(chain, T, **ik_mlp.exact_steps_settings(task, k, jax.random.key(7)))
-
-    def mlp_start(candidates):
-        return lambda X, o, T, k: ik_mlp.refine(
-            model, params, task, X, o, steps=k, candidates=candidates, key=jax.random.key(7)
-        )
-
-    # one jitted solver per start, the step count k traced: one compile each
-    solvers = {name: jax.jit(random_start if c is None else mlp_start(c)) for name, c in starts}
-    refine = []
+    model, params_by_seed, stats = per_model[first.name]
+    refine = _refinement(cfg, task, model, params_by_seed, test, t_start, progress)
     for k in cfg.refine_steps:
-        for start_name, _ in starts:
-            solve = functools.partial(solvers[start_name], k=jax.numpy.int32(k))
-            t0 = time.perf_counter()
-            q_big = jax.block_until_ready(solve(X_big, o_big, T_big).q)  # compile
-            t_compile = time.perf_counter() - t0
-            pos_mm, rot_deg = (
-                np.asarray(v) for v in ik_mlp.errors_from_q(task, q_big[:n_test], X_te, o_te)
-            )
-            times = []
-            for _ in range(3):
-                t0 = time.perf_counter()
-                jax.block_until_ready(solve(X_big, o_big, T_big).q)
-                times.append(time.perf_counter() - t0)
-            solves_per_s = big / float(np.median(times))
-            if not progress:  # a line per solver setting in unattended logs
-                print(
-                    f"refine {start_name} + {k} LM steps: {np.mean(pos_mm):.4f} mm, "
-                    f"{solves_per_s:.3g} solves/s (first call {t_compile:.1f} s), "
-                    f"{time.perf_counter() - t_start:.0f} s",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            refine.append(
-                {
-                    "k": int(k),
-                    "start": start_name,
-                    "pos": _percentiles(pos_mm),
-                    "rot": _percentiles(rot_deg),
-                    "solves_per_s": solves_per_s,
-                    "throughput_batch": big,
-                }
-            )
-            for metric, unit, value in (
-                ("position error, mean", "mm", float(np.mean(pos_mm))),
-                ("orientation error, mean", "deg", float(np.mean(rot_deg))),
-                (f"solves per second (batch {big})", "1/s", solves_per_s),
+        for start_name in dict.fromkeys(e["start"] for e in refine):
+            entries = [e for e in refine if e["k"] == k and e["start"] == start_name]
+            n = len(entries)
+            for metric, unit, values in (
+                ("position error, mean", "mm", [e["pos"]["mean"] for e in entries]),
+                ("orientation error, mean", "deg", [e["rot"]["mean"] for e in entries]),
+                (
+                    f"share of targets above {REFINE_TAIL_MM} mm",
+                    "fraction",
+                    [e["share_above"] for e in entries],
+                ),
+                (
+                    f"solves per second (batch {entries[0]['throughput_batch']})",
+                    "1/s",
+                    [e["solves_per_s"] for e in entries],
+                ),
             ):
                 rows.append(
                     common.row(
-                        f"{first.name} refinement, {start_name} + {k} LM steps: {metric}",
+                        f"{first.name} refinement, {start_name} + {k} LM steps: {metric}"
+                        + (f" (mean of {n} seeds)" if n > 1 else ""),
                         unit,
                         None,
-                        value,
+                        float(np.mean(values)),
                     )
                 )
     # The tail: share of test poses far above the median error (branch switches).

@@ -365,6 +365,9 @@ def refine(
     steps: int | Array,
     candidates: str = "best",
     key: Array | None = None,
+    repair: int = 0,
+    repair_pos_tol: float = 1e-5,
+    repair_rot_tol: float = 1e-4,
 ) -> jg.IKResult:
     """The MLP's prediction refined by exactly ``steps`` Levenberg-Marquardt iterations of
     ``jg.ik`` (one seed, the task's fixed joints held, position + the task's axes; tolerances
@@ -372,22 +375,69 @@ def refine(
     from each of the H candidates and keeps the one with the lowest pos_err + 0.2 rot_err
     (H times the LM work; for the targets whose best-in-FK candidate sits on a branch the
     LM steps cannot leave). ``steps`` may be traced (one compile for every step count).
+
+    ``repair`` > 0: afterwards, up to ``repair`` targets of the batch still above
+    ``repair_pos_tol`` [m] or ``repair_rot_tol`` [rad] are solved again by ``jg.ik`` with
+    ``REPAIR_SEEDS`` seeds (the refined q first, the others random) and up to
+    ``REPAIR_ITERS`` iterations, and keep the better result. These are the few targets where
+    every candidate starts on a branch whose solution lies beyond a joint limit, so the k steps
+    end pinned at the limit (``experiments/ik_mlp_tail.py`` lists them). The capacity is fixed
+    (the worst ``repair`` targets are gathered with ``lax.top_k``), so this stays one jitted
+    call; targets beyond the capacity keep their k-step result.
     Returns an IKResult of shape (...)."""
     if candidates not in ("best", "all"):
         raise ValueError(f"candidates must be 'best' or 'all', got {candidates!r}")
+    if not (isinstance(repair, (int, np.integer)) and repair >= 0):
+        raise ValueError(f"repair must be an int >= 0 (targets re-solved), got {repair!r}")
     chain = task.chain
     T = target_pose(task, X, o)
-    kw = exact_steps_settings(task, steps, jax.random.key(0) if key is None else key)
+    key = jax.random.key(0) if key is None else key
+    kw = exact_steps_settings(task, steps, key)
     if candidates == "best" or model.hypotheses == 1:
-        return jg.ik(chain, T, q_init=predict_q(model, params, task, X, o), **kw)
-    q_c = candidates_q(model, params, task, X, o)  # (..., H, n)
-    T_c = jnp.broadcast_to(T[..., None, :, :], q_c.shape[:-1] + (4, 4))
-    r = jg.ik(chain, T_c, q_init=q_c, **kw)
-    best = jnp.argmin(r.pos_err + REFINE_ROT_WEIGHT * r.rot_err, axis=-1)[..., None]
+        r = jg.ik(chain, T, q_init=predict_q(model, params, task, X, o), **kw)
+    else:
+        q_c = candidates_q(model, params, task, X, o)  # (..., H, n)
+        T_c = jnp.broadcast_to(T[..., None, :, :], q_c.shape[:-1] + (4, 4))
+        rc = jg.ik(chain, T_c, q_init=q_c, **kw)
+        r = _take_best(rc, rc.pos_err + REFINE_ROT_WEIGHT * rc.rot_err)
+    if repair == 0:
+        return r
+    return _repair(task, T, r, repair, jax.random.fold_in(key, 1), repair_pos_tol, repair_rot_tol)
+
+
+# Seeds and iterations of the repair solve (refine(repair=...)): jg.ik's defaults, which solve
+# 100% of random reachable e.DO targets at 0.1 mm (issue 2), with 50 iterations instead of 100.
+REPAIR_SEEDS = 8
+REPAIR_ITERS = 50
+
+
+def _take_best(r: jg.IKResult, score) -> jg.IKResult:
+    """The entry along the last batch axis of r with the lowest score (..., H) -> (...)."""
+    best = jnp.argmin(score, axis=-1)[..., None]
     pick = lambda a: jnp.take_along_axis(  # noqa: E731
         a, best.reshape(best.shape + (1,) * (a.ndim - best.ndim)), axis=best.ndim - 1
     ).squeeze(best.ndim - 1)
     return jax.tree.map(pick, r)
+
+
+def _repair(task: Task, T, r: jg.IKResult, capacity: int, key, pos_tol, rot_tol) -> jg.IKResult:
+    """refine's repair step: re-solve up to ``capacity`` targets above tolerance (see refine)."""
+    batch = r.pos_err.shape
+    flat = lambda a: a.reshape((-1,) + a.shape[len(batch) :])  # noqa: E731
+    rf, Tf = jax.tree.map(flat, r), flat(T)
+    B = rf.pos_err.shape[0]
+    score = rf.pos_err + REFINE_ROT_WEIGHT * rf.rot_err
+    above = (rf.pos_err > pos_tol) | (rf.rot_err > rot_tol)
+    # the worst `capacity` targets (not the first ones: the tail is what the repair is for)
+    _, idx_c = jax.lax.top_k(jnp.where(above, score, -1.0), min(capacity, B))
+    kw = exact_steps_settings(task, REPAIR_ITERS, key)
+    kw.update(num_seeds=REPAIR_SEEDS, pos_tol=pos_tol, rot_tol=rot_tol)
+    r2 = jg.ik(task.chain, Tf[idx_c], q_init=rf.q[idx_c], **kw)
+    better = above[idx_c] & (r2.pos_err + REFINE_ROT_WEIGHT * r2.rot_err < score[idx_c])
+    r2 = r2.replace(iterations=r2.iterations + rf.iterations[idx_c])
+    dest = jnp.where(better, idx_c, B)  # B is out of range: not written
+    out = jax.tree.map(lambda a, b: a.at[dest].set(b, mode="drop"), rf, r2)
+    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
 
 
 def errors_from_q(task: Task, q, X, o):
