@@ -5,6 +5,10 @@ after refinement, the same from more steps, the joints' distance to their limits
 ``jg.ik``'s multi-seed defaults solve them. Runs on the CPU (small models) or the GPU.
 
     python experiments/ik_mlp_tail.py CONFIG OUT.json [--set key=value ...] [--ckpt DIR]
+        [--params FILE | --save-params FILE [--export-only]]
+
+``--save-params`` writes the trained parameters (flax msgpack) so that a GPU-trained model can be
+examined on the CPU with ``--params``; ``--export-only`` stops after writing them.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import json
 import sys
 import time
 
+import flax.serialization
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -33,6 +38,9 @@ def main(argv=None) -> int:
     ap.add_argument("--ckpt", default="/tmp/ik_mlp_tail_ckpt", help="checkpoint folder root")
     ap.add_argument("--threshold-mm", type=float, default=0.01)
     ap.add_argument("--k", type=int, default=3, help="LM steps of the refinement examined")
+    ap.add_argument("--params", help="trained parameters (msgpack) instead of training")
+    ap.add_argument("--save-params", help="write the trained parameters (msgpack) here")
+    ap.add_argument("--export-only", action="store_true")
     a = ap.parse_args(argv)
     cfg = config_lib.load(a.config, exp.Config, a.overrides)
     task = exp._task(cfg)
@@ -41,11 +49,28 @@ def main(argv=None) -> int:
     model = exp._model(m, task)
     seed = cfg.seeds[0]
     t0 = time.perf_counter()
-    res = Trainer(model, task, TrainSettings(**dataclasses.asdict(cfg.train)), n_train).fit(
-        seed, train, test, checkpoint_dir=f"{a.ckpt}/{exp._run_id(cfg, m, seed)}", progress=False
-    )
-    params = res.params
-    print(f"trained/resumed in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if a.params:
+        template = model.init(jax.random.key(0), jnp.zeros((1, task.n_inputs)))
+        with open(a.params, "rb") as f:
+            params = flax.serialization.from_bytes(template, f.read())
+    else:
+        params = (
+            Trainer(model, task, TrainSettings(**dataclasses.asdict(cfg.train)), n_train)
+            .fit(
+                seed,
+                train,
+                test,
+                checkpoint_dir=f"{a.ckpt}/{exp._run_id(cfg, m, seed)}",
+                progress=False,
+            )
+            .params
+        )
+    print(f"trained/resumed/loaded in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if a.save_params:
+        with open(a.save_params, "wb") as f:
+            f.write(flax.serialization.to_bytes(params))
+        if a.export_only:
+            return 0
     X, o = test
     mlp_pos, _ = (np.asarray(v) for v in ik_mlp.errors(model, params, task, X, o))
 
