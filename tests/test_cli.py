@@ -131,7 +131,8 @@ def test_reproduce_ik_mlp_tiny_run(tmp_path):
 
 def test_reproduce_resumes_only_the_same_setting(tmp_path):
     out = tmp_path / "run"
-    base = _tiny_reproduce_args(out, "--set", "seeds=[0]")
+    # no refinement (not what this test is about; it is run by the test above)
+    base = _tiny_reproduce_args(out, "--set", "seeds=[0]", "--set", "refine_steps=[]")
     assert cli.main(base + ["--set", "train.epochs=2"]) == 0
     assert cli.main(base + ["--set", "train.epochs=3"]) == 0  # another setting: a fresh run
     assert len(list((out / "checkpoints").iterdir())) == 2
