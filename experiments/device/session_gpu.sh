@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# One device lease for the open GPU work of issues 2 and 3 (2026-12-14): the improved 4-joint IK
-# MLP (seed 0; the all-candidates refinement), then on an H100 the kinematics benchmark (its
-# targets are H100 targets), on any other card the 6-joint IK MLP config instead.
-#   bash experiments/device/session_gpu.sh        (carry [".whl"])
+# One device lease for the open GPU work of issue 3: the improved 4-joint IK MLP on an H100
+# (seeds from the config: 0, 1, 2; ~500 s of wall time), whose refinement now includes the
+# repair start, then the trained seed-0 parameters exported to $OUT/params_seed0.msgpack so that
+# experiments/ik_mlp_tail.py can examine that model's tail on the CPU (--params).
+#   bash experiments/device/session_gpu.sh [--set seeds=[0] ...]     (carry [".whl"])
+# (2026-12-14 this script ran the seed-0 IK run and then the kinematics benchmark; that benchmark
+# is now experiments/device/bench_kinematics.sh alone.)
 set -uo pipefail
-card=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)
-echo "card: $card"
-bash experiments/device/ik_mlp_gpu.sh configs/ik_mlp_improved.yaml --set 'seeds=[0]'
-if [[ "$card" == *H100* ]]; then
-  bash experiments/device/bench_kinematics.sh
-else
-  bash experiments/device/ik_mlp_gpu.sh configs/ik_mlp_6joint_improved.yaml --set 'seeds=[0]'
-fi
+nvidia-smi --query-gpu=name --format=csv,noheader | head -1
+bash experiments/device/ik_mlp_gpu.sh configs/ik_mlp_improved.yaml "$@"
+PYTHONPATH=/tmp/site:$PWD python3 experiments/ik_mlp_tail.py configs/ik_mlp_improved.yaml \
+  /tmp/ik_mlp_tail.json --ckpt /tmp/ik_mlp_improved/checkpoints \
+  --save-params "${OUT:-out}/params_seed0.msgpack" --export-only
