@@ -275,5 +275,7 @@ def test_target_pose_and_refine(task, data):
     assert r2d.q.shape == (6, 8, 6) and np.all(np.isfinite(np.asarray(r2d.q)))
     with pytest.raises(ValueError, match="repair must be"):
         ik_mlp.refine(model, params, task, X, o, steps=1, repair=-1)
+    with pytest.raises(ValueError, match="repair_pos_tol"):
+        ik_mlp.refine(model, params, task, X, o, steps=1, repair=2, repair_pos_tol=0.0)
     with pytest.raises(ValueError, match="X must be"):
         ik_mlp.target_pose(task, X, o[:, :2])

@@ -389,6 +389,9 @@ def refine(
         raise ValueError(f"candidates must be 'best' or 'all', got {candidates!r}")
     if not (isinstance(repair, (int, np.integer)) and repair >= 0):
         raise ValueError(f"repair must be an int >= 0 (targets re-solved), got {repair!r}")
+    for name, tol in (("repair_pos_tol", repair_pos_tol), ("repair_rot_tol", repair_rot_tol)):
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {tol!r}")
     chain = task.chain
     T = target_pose(task, X, o)
     key = jax.random.key(0) if key is None else key
