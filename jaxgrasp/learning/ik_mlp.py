@@ -383,7 +383,8 @@ def refine(
     every candidate starts on a branch whose solution lies beyond a joint limit, so the k steps
     end pinned at the limit (``experiments/ik_mlp_tail.py`` lists them). The capacity is fixed
     (the worst ``repair`` targets are gathered with ``lax.top_k``), so this stays one jitted
-    call; targets beyond the capacity keep their k-step result.
+    call; targets beyond the capacity keep their k-step result. A repaired target's ``success``
+    is ``jg.ik``'s at the repair tolerances, its ``iterations`` the k steps plus the repair's.
     Returns an IKResult of shape (...)."""
     if candidates not in ("best", "all"):
         raise ValueError(f"candidates must be 'best' or 'all', got {candidates!r}")
