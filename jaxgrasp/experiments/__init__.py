@@ -35,6 +35,11 @@ REPRODUCTIONS = {
         "action_learning.yaml",
         "paper A, Tables 6-7 + Fig. 17: self-correcting grasping in clutter (action learning)",
     ),
+    "action-learning-rl": (
+        "jaxgrasp.experiments.action_learning_rl",
+        "action_learning_rl.yaml",
+        "beyond paper A, Table 1: RL baseline (brax PPO, MJX) in the same trays vs action learning",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

@@ -1,0 +1,312 @@
+"""Beyond paper A (its Table 1 contrasts action learning with reinforcement learning): a brax
+PPO policy trained to grasp and lift the target out of the same cluttered trays, its success
+against environment steps next to action learning's.
+
+Simulated setting: ``jaxgrasp.sim.clutter_env`` (the action-learning cell on MJX: paper A's ten
+classes, cylinders as 16-sided prisms, the free-floating parallel jaw; no arm, camera or bin).
+Training scenes are dropped from their own seeds (disjoint from the evaluation's); evaluation
+runs the deterministic policy once on each of the action-learning reproduction's first
+``n_eval_scenes`` scenes (the same seeds, hence the same trays) and counts the target lifted
+more than 5 cm at the episode's end. The policy observes the state (the target's pose and class,
+its 4 nearest neighbours, the gripper), not images, and one episode is one grasp attempt: a
+privileged, single-attempt baseline, where action learning perceives from images, may retry up
+to its cycle limit and must also carry the target into the bin.
+
+A killed run resumes from the last checkpoint (brax's ``save_checkpoint_path``, one per
+evaluation) with the policy, value function and observation normaliser restored; the
+optimiser's moments start again, so a resumed run is close to, not equal to, an uninterrupted
+one. The success curve is kept in ``curve.jsonl`` (one line per evaluation).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxgrasp.experiments import common
+from jaxgrasp.experiments.lfd_grasp import wilson_interval
+
+TRAIN_SEED_OFFSET = 1_000_000_000  # training scenes' seeds start here (evaluation's: 0 ..)
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    experiment: str
+    n_train_scenes: int = 2000
+    n_eval_scenes: int = 500  # the action-learning reproduction's episodes 0 .. n - 1
+    n_objects: list[int] = dataclasses.field(default_factory=lambda: [4, 8])
+    episode_length: int = 100  # actions of 20 ms each
+    num_timesteps: int = 20_000_000
+    num_envs: int = 2048
+    batch_size: int = 1024
+    num_minibatches: int = 16
+    unroll_length: int = 10
+    num_updates_per_batch: int = 4
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-2
+    discounting: float = 0.97
+    reward_scaling: float = 0.1
+    num_evals: int = 11
+    # action learning's committed results, plotted next to RL's ("" = none)
+    al_results: str = "experiments/results/action_learning_cpu/results.json"
+    scene_workers: int = 0  # processes that drop the scenes (0 = one per CPU core, at most 16)
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
+    quick: list[str] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        if self.experiment != "action-learning-rl":
+            raise ValueError(f"experiment must be 'action-learning-rl', got {self.experiment!r}")
+        for name in ("n_train_scenes", "n_eval_scenes", "episode_length", "num_envs",
+                     "batch_size", "num_minibatches", "unroll_length", "num_updates_per_batch",
+                     "num_timesteps"):  # fmt: skip
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.num_evals < 2:
+            raise ValueError(f"num_evals must be >= 2 (before and after training), got "
+                             f"{self.num_evals}")  # fmt: skip
+        if (self.batch_size * self.num_minibatches) % self.num_envs:
+            raise ValueError(
+                f"batch_size x num_minibatches ({self.batch_size * self.num_minibatches}) must "
+                f"be a multiple of num_envs ({self.num_envs}) (brax PPO)"
+            )
+        lo, hi = self.n_objects
+        if not 2 <= lo <= hi <= 10:
+            raise ValueError(
+                f"n_objects must be [lo, hi] with 2 <= lo <= hi <= 10, got {self.n_objects}"
+            )
+        if self.learning_rate <= 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        if self.scene_workers < 0:
+            raise ValueError(f"scene_workers must be >= 0, got {self.scene_workers}")
+
+
+def eval_seeds(cfg: Config) -> list[int]:
+    """The action-learning reproduction's episode seeds (its ``_episode_seed``)."""
+    from jaxgrasp.experiments.action_learning import Config as ALConfig
+    from jaxgrasp.experiments.action_learning import _episode_seed
+
+    al = ALConfig(experiment="action-learning", seeds=list(cfg.seeds))
+    return [_episode_seed(al, i) for i in range(cfg.n_eval_scenes)]
+
+
+def train_seeds(cfg: Config) -> list[int]:
+    return [TRAIN_SEED_OFFSET + cfg.seeds[0] * 1_000_003 + i for i in range(cfg.n_train_scenes)]
+
+
+def _scene_chunk(seeds: list[int], n_objects: tuple[int, int]) -> dict:
+    from jaxgrasp.sim import clutter_env
+
+    return clutter_env.scene_table(seeds, n_objects)
+
+
+def scenes(seeds: list[int], n_objects, workers: int = 0) -> dict:
+    """``clutter_env.scene_table`` of the seeds, split over processes (MuJoCo on the CPU)."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    n = workers or min(os.cpu_count() or 1, 16)
+    chunks = [c.tolist() for c in np.array_split(np.asarray(seeds), n) if len(c)]
+    if len(chunks) == 1:
+        return _scene_chunk(chunks[0], tuple(n_objects))
+    with ProcessPoolExecutor(len(chunks), mp_context=mp.get_context("spawn")) as ex:
+        parts = list(ex.map(_scene_chunk, chunks, [tuple(n_objects)] * len(chunks)))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def make_evaluator(env, episode_length: int):
+    """A jitted ``success(make_policy, params) -> (n_scenes,) bool``: the deterministic policy
+    once from each of ``env``'s scenes; success = the target lifted at the last step."""
+    import jax
+    import jax.numpy as jnp
+
+    idx = jnp.arange(env.n_scenes)
+
+    def rollout(policy, params):
+        pi = policy(params, deterministic=True)
+        state = jax.vmap(env.reset_to)(idx)
+
+        def body(s, key):
+            a, _ = pi(s.obs, key)
+            return jax.vmap(env.step)(s, a), None
+
+        keys = jax.random.split(jax.random.PRNGKey(0), episode_length)
+        state, _ = jax.lax.scan(body, state, keys)
+        ok = jnp.all(jnp.isfinite(state.obs), axis=-1)
+        return (state.metrics["lifted"] > 0.5) & ok
+
+    return jax.jit(rollout, static_argnums=0)
+
+
+def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path | None, int]:
+    """The newest checkpoint and the run's env steps at it. Layout: ckpt_dir/<steps before the
+    call>/<steps within the call> (brax numbers a call's checkpoints from its own start)."""
+    best, best_steps = None, 0
+    for p in ckpt_dir.glob("[0-9]" * 12 + "/" + "[0-9]" * 12) if ckpt_dir.exists() else []:
+        steps = int(p.parent.name) + int(p.name)
+        if steps > best_steps:
+            best, best_steps = p, steps
+    return best, best_steps
+
+
+def _al_reference(path: str) -> dict:
+    """Action learning's success rates from its results.json ({} if absent)."""
+    p = Path(path)
+    if not path or not p.exists():
+        return {}
+    rows = json.loads(p.read_text())["rows"]
+    out = {}
+    for r in rows:
+        m = r["metric"]
+        if m.startswith("success rate with") or m.startswith("success rate without"):
+            out[m] = r["ours"]
+        if m == "grasps per episode with action learning":
+            out[m] = r["ours"]
+    return out
+
+
+def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
+    import functools
+
+    from brax.training.agents.ppo import train as ppo
+    from tqdm.auto import tqdm
+
+    from jaxgrasp.sim import clutter_env
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    t0 = time.perf_counter()
+    train_sc = scenes(train_seeds(cfg), cfg.n_objects, cfg.scene_workers)
+    eval_sc = scenes(eval_seeds(cfg), cfg.n_objects, cfg.scene_workers)
+    scene_s = time.perf_counter() - t0
+    env = clutter_env.ClutterGraspEnv(train_sc)
+    eval_env = clutter_env.ClutterGraspEnv(eval_sc)
+    success = make_evaluator(eval_env, cfg.episode_length)
+
+    ckpt_dir = (out / "checkpoints").resolve()
+    restore, done_steps = _latest_checkpoint(ckpt_dir)
+    curve_path = out / "curve.jsonl"
+    curve = []
+    if restore is not None and curve_path.exists():
+        curve = [json.loads(s) for s in curve_path.read_text().splitlines() if s.strip()]
+        curve = [c for c in curve if c["env_steps"] <= done_steps]
+    common._atomic_write(curve_path, "".join(json.dumps(c) + "\n" for c in curve))
+    remaining = cfg.num_timesteps - done_steps
+    bar = tqdm(total=cfg.num_timesteps, initial=done_steps, unit="step", disable=not progress,
+               desc="PPO env steps")  # fmt: skip
+
+    def policy_params_fn(step, make_policy, params):
+        total = done_steps + int(step)
+        if restore is not None and step == 0:
+            return  # the restored policy's point is on the curve already
+        s = np.asarray(success(make_policy, params))
+        k = int(s.sum())
+        point = {"env_steps": total, "k": k, "n": int(s.size), "rate": k / s.size,
+                 "ci95": list(wilson_interval(k, int(s.size))),
+                 "wall_s": time.perf_counter() - t_start}  # fmt: skip
+        curve.append(point)
+        with open(curve_path, "a") as f:
+            f.write(json.dumps(point) + "\n")
+        bar.update(total - bar.n)
+        bar.set_postfix(success=f"{point['rate']:.3f}")
+        if not progress:  # a line per evaluation, for logs
+            print(f"env steps {total}: success {point['rate']:.3f} ({k}/{s.size}), "
+                  f"{point['wall_s']:.0f} s", flush=True)  # fmt: skip
+
+    t0 = time.perf_counter()
+    if remaining > 0:
+        save_dir = ckpt_dir / f"{done_steps:012d}"
+        train = functools.partial(
+            ppo.train,
+            environment=env,
+            num_timesteps=remaining,
+            episode_length=cfg.episode_length,
+            num_envs=cfg.num_envs,
+            batch_size=cfg.batch_size,
+            num_minibatches=cfg.num_minibatches,
+            unroll_length=cfg.unroll_length,
+            num_updates_per_batch=cfg.num_updates_per_batch,
+            learning_rate=cfg.learning_rate,
+            entropy_cost=cfg.entropy_cost,
+            discounting=cfg.discounting,
+            reward_scaling=cfg.reward_scaling,
+            normalize_observations=True,
+            num_evals=cfg.num_evals,
+            run_evals=False,  # our evaluator runs the action-learning scenes instead
+            seed=cfg.seeds[0],
+            policy_params_fn=policy_params_fn,
+            save_checkpoint_path=str(save_dir),
+        )
+        if restore is not None:
+            train = functools.partial(
+                train, restore_checkpoint_path=str(restore), restore_value_fn=True
+            )
+        train()
+    train_s = time.perf_counter() - t0
+    bar.close()
+
+    final = curve[-1]
+    al = _al_reference(cfg.al_results)
+    rows = [
+        common.row(
+            "RL (PPO) success, target lifted, after training", "fraction", None, final["rate"]
+        ),  # fmt: skip
+        common.row("  95% CI low (RL)", "fraction", None, final["ci95"][0]),
+        common.row("  95% CI high (RL)", "fraction", None, final["ci95"][1]),
+        common.row("RL environment steps (20 ms actions)", "steps", None, final["env_steps"]),
+        common.row("RL success before training", "fraction", None, curve[0]["rate"]),
+        common.row("RL training wall time", "s", None, train_s),
+    ]
+    for m, v in al.items():
+        rows.append(common.row(f"action learning reference: {m}", "", None, v))
+    figures = [_plot(out, curve, al)]
+    setting = (
+        "simulated, MJX (jaxgrasp.sim.clutter_env): paper A's cluttered tray, the same scenes as "
+        "the action-learning reproduction for evaluation; brax PPO on the state (privileged), "
+        "one attempt per episode, success = target lifted > 5 cm at the episode's end"
+    )
+    result = common.results_document(
+        "action-learning-rl",
+        cfg,
+        rows,
+        setting=setting,
+        extra={
+            "curve": curve,
+            "figures": figures,
+            "scene_seconds": scene_s,
+            "wall_s": time.perf_counter() - t_start,
+        },
+    )
+    common.write_results(out, result, title="RL baseline (brax PPO) vs action learning")
+    return result
+
+
+def _plot(out: Path, curve: list[dict], al: dict) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = np.array([c["env_steps"] for c in curve], float)
+    rate = np.array([c["rate"] for c in curve])
+    lo = np.array([c["ci95"][0] for c in curve])
+    hi = np.array([c["ci95"][1] for c in curve])
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(steps, rate, "o-", label="RL (brax PPO), one attempt, lifted")
+    ax.fill_between(steps, lo, hi, alpha=0.2)
+    styles = iter(["--", ":", "-.", (0, (5, 1))])
+    for m, v in al.items():
+        if m.startswith("success rate"):
+            ax.axhline(v, ls=next(styles, "--"), color="k", lw=1,
+                       label=m.replace("success rate ", "").replace(", cycle", ","))  # fmt: skip
+    ax.set_xlabel("environment steps (20 ms actions)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    return common.save_png(fig, out, "rl_success_vs_steps.png")
