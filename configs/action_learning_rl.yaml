@@ -8,7 +8,7 @@ n_train_scenes: 2000
 n_eval_scenes: 500
 n_objects: [4, 8]
 episode_length: 100
-num_timesteps: 20000000
+num_timesteps: 10000000
 num_envs: 2048
 batch_size: 1024
 num_minibatches: 16

@@ -40,7 +40,7 @@ class Config:
     n_eval_scenes: int = 500  # the action-learning reproduction's episodes 0 .. n - 1
     n_objects: list[int] = dataclasses.field(default_factory=lambda: [4, 8])
     episode_length: int = 100  # actions of 20 ms each
-    num_timesteps: int = 20_000_000
+    num_timesteps: int = 10_000_000
     num_envs: int = 2048
     batch_size: int = 1024
     num_minibatches: int = 16
