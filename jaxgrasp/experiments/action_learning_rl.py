@@ -97,6 +97,12 @@ def train_seeds(cfg: Config) -> list[int]:
     return [TRAIN_SEED_OFFSET + cfg.seeds[0] * 1_000_003 + i for i in range(cfg.n_train_scenes)]
 
 
+def _cpu_only() -> None:
+    import jax
+
+    jax.config.update("jax_platforms", "cpu")
+
+
 def _scene_chunk(seeds: list[int], n_objects: tuple[int, int]) -> dict:
     from jaxgrasp.sim import clutter_env
 
@@ -113,7 +119,10 @@ def scenes(seeds: list[int], n_objects, workers: int = 0) -> dict:
     chunks = [c.tolist() for c in np.array_split(np.asarray(seeds), n) if len(c)]
     if len(chunks) == 1:
         return _scene_chunk(chunks[0], tuple(n_objects))
-    with ProcessPoolExecutor(len(chunks), mp_context=mp.get_context("spawn")) as ex:
+    # the workers run MuJoCo only: keep their JAX off the GPU (each would take its memory)
+    with ProcessPoolExecutor(
+        len(chunks), mp_context=mp.get_context("spawn"), initializer=_cpu_only
+    ) as ex:
         parts = list(ex.map(_scene_chunk, chunks, [tuple(n_objects)] * len(chunks)))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
