@@ -438,3 +438,22 @@ def test_grasp_candidates_bad_input():
         PP.rim_grasps(np.zeros((4, 4), bool), 0.0, pad_area_m2=1e-4, max_width_m=0.07)
     with pytest.raises(ValueError, match="finite"):
         PP.centroid_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
+
+
+@needs_egl
+def test_a_target_dropped_in_the_carry_is_found_by_the_slip_search():
+    """A target on the table between the tray and the bin (where a carry drops it) is outside
+    the tray view: not detected without corrections, found and localised (to within 1 cm of
+    the ground truth) with the slip correction's search of the carry path."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    world.cell.place({"wrench": (0.13, 0.25, 0.5), "sponge": (0.38, 0.0, 0.0)})
+    world.target = world.cell.class_index("wrench")
+    truth = world.cell.object_pose(world.target)[:2]
+    assert world.plan(frozenset(), frozenset(), close_view=False) is None
+    plan = world.plan(frozenset({"slip"}), frozenset({"slip"}), close_view=False)
+    assert plan is not None
+    assert np.linalg.norm(np.asarray(plan.info["truth_xy"]) - truth) < 1e-9
+    assert np.linalg.norm(np.asarray(plan.grasp["xy"]) - truth) < 0.01
+    world.cell.close()

@@ -63,6 +63,10 @@ class WorldConfig:
     grasp_candidates: int = 16  # antipodal candidates checked for free finger placements
     retry_exclusion_m: float = 0.008  # a new grasp differs from a failed one by this much ...
     retry_exclusion_rad: float = 0.35  # ... or by this angle
+    # with the slip correction, a target seen in neither the requested view nor the tray view
+    # is looked for from this height above the middle of the carry path (tray -> bin): a
+    # target dropped in the carry lies on the table there
+    search_height_m: float = 0.5
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -176,6 +180,11 @@ class PickPlaceWorld:
         )
         self.cam = cell.camera_model
         self._tray_q = cell.view_pair_q(cell.cfg.tray_center, cfg.view_height_m, cfg.baseline_m)
+        path_xy = 0.5 * (np.asarray(cell.cfg.tray_center) + np.asarray(cell.cfg.bin_center))
+        try:
+            self._path_q = cell.view_pair_q(path_xy, cfg.search_height_m, cfg.baseline_m)
+        except ValueError:  # a cell whose carry path the arm cannot look down on: no search
+            self._path_q = None
         self.target: int | None = None
         self.last_xy: np.ndarray | None = None
         self._failed: list = []
@@ -228,7 +237,23 @@ class PickPlaceWorld:
     def perceive(self, close_view: bool = False) -> dict:
         """Render the pair, detect in both images, localise the target. Returns a dict with the
         detections (left), the target's detection (or None), its depth map and view."""
-        (q_l, q_r), close = self._view(close_view)
+        pair, close = self._view(close_view)
+        return self._perceive_from(pair, close)
+
+    def search(self, per: dict) -> dict:
+        """``per`` if it saw the target, else the first of the tray view (if ``per`` was a close
+        view) and the carry-path view that does (or the last one tried)."""
+        views = ([self._tray_q] if per["close"] else []) + (
+            [self._path_q] if self._path_q is not None else []
+        )
+        for pair in views:
+            if per["target"] is not None:
+                break
+            per = self._perceive_from(pair, False)
+        return per
+
+    def _perceive_from(self, pair, close: bool) -> dict:
+        q_l, q_r = pair
         left = self.cell.render(q_l, rgb_only=True).rgb
         right = self.cell.render(q_r, rgb_only=True).rgb
         det_l = self.detector.detect(left)
@@ -252,6 +277,8 @@ class PickPlaceWorld:
     ) -> al.Plan | None:
         cfg, cam, cell = self.cfg, self.cam, self.cell
         per = self.perceive(close_view or "position" in corrections)
+        if per["target"] is None and "slip" in corrections:
+            per = self.search(per)  # dropped in the carry? it lies between the tray and the bin
         det = per["target"]
         if det is None:
             return None
