@@ -2,8 +2,8 @@
 # The GPU run of issue 6's RL baseline: `jaxgrasp reproduce action-learning-rl` (brax PPO on the
 # MJX clutter cell, configs/action_learning_rl.yaml) with optional overrides. The success curve
 # (curve.jsonl, one line per evaluation) and the log go to $OUT as they are written, so a run
-# cut short (by RL_TIMEOUT_S, default 470 s, under the device's 600 s) still returns its curve; checkpoints stay in /tmp/rl (a second call on the same
-# warm machine resumes from them). Same wheels as bench_kinematics.sh (carry [".whl"]).
+# cut short (by RL_TIMEOUT_S, default 470 s, under the device's 600 s) still returns its curve;
+# checkpoints stay in /tmp/rl (a second call on the same warm machine resumes from them). Wheels: experiments/device/wheels_rl.sh (carry [".whl"]).
 #   bash experiments/device/rl_baseline.sh [--set num_timesteps=5000000 ...]
 set -uo pipefail
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \

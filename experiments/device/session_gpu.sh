@@ -5,7 +5,7 @@
 # experiments/ik_mlp_tail.py can examine that model's tail on the CPU (--params).
 #   bash experiments/device/session_gpu.sh [--set seeds=[0] ...]     (carry [".whl"])
 # (2026-12-14 this script ran the seed-0 IK run and then the kinematics benchmark; that benchmark
-# is now experiments/device/bench_kinematics.sh alone.)
+# is now experiments/device/bench_kinematics.sh alone.) Wheels: experiments/device/wheels_rl.sh.
 set -uo pipefail
 nvidia-smi --query-gpu=name --format=csv,noheader | head -1
 bash experiments/device/ik_mlp_gpu.sh configs/ik_mlp_improved.yaml "$@"
