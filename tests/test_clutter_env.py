@@ -49,6 +49,11 @@ def test_bad_input_is_named():
         clutter_env.scene_table([])
     with pytest.raises(ValueError, match="scenes lacks"):
         clutter_env.ClutterGraspEnv({"obj_qpos": np.zeros((1, 10, 7))})
+    beam = clutter_env.layout_scene({"beam": (0.38, 0.0, 0.0)})
+    with pytest.raises(ValueError, match="finite"):
+        clutter_env.ClutterGraspEnv({**beam, "obj_qpos": beam["obj_qpos"] * np.nan})
+    with pytest.raises(ValueError, match="class indices"):
+        clutter_env.ClutterGraspEnv({**beam, "target": np.array([12])})
     with pytest.raises(ValueError, match="reach"):
         clutter_env.ClutterGraspEnv(clutter_env.layout_scene({"beam": (0.38, 0.0, 0.0)}), reach=0)
 

@@ -187,12 +187,26 @@ class ClutterGraspEnv(PipelineEnv):
         self._obj_qadr = np.array(
             [m.jnt_qposadr[m.body_jntadr[m.body(f"obj{i}").id]] for i in range(N_CLASSES)]
         )
+        # the objects' free joints are read as one block of 7 x 10 qpos entries
+        assert np.all(np.diff(self._obj_qadr) == 7), "object free joints must be contiguous"
         self._g_qadr = int(m.jnt_qposadr[m.joint("gx").id])
         self.obj_qpos = jnp.asarray(scenes["obj_qpos"], jnp.float32)
         self.active = jnp.asarray(scenes["active"])
         self.target = jnp.asarray(scenes["target"], jnp.int32)
         if self.obj_qpos.shape[1:] != (N_CLASSES, 7):
             raise ValueError(f"scenes['obj_qpos'] must be (N, 10, 7), got {self.obj_qpos.shape}")
+        if not bool(jnp.all(jnp.isfinite(self.obj_qpos))):
+            raise ValueError("scenes['obj_qpos'] must be finite")
+        if (
+            self.active.shape != self.obj_qpos.shape[:2]
+            or self.target.shape != self.obj_qpos.shape[:1]
+        ):
+            raise ValueError(
+                f"scenes['active'] must be (N, 10) and scenes['target'] (N,), got "
+                f"{self.active.shape} and {self.target.shape}"
+            )
+        if not bool(jnp.all((self.target >= 0) & (self.target < N_CLASSES))):
+            raise ValueError(f"scenes['target'] must be class indices 0..{N_CLASSES - 1}")
         self.n_scenes = int(self.obj_qpos.shape[0])
         self.reach = float(reach)
         self._f_max = 0.5 * self.gripper.max_opening + 0.02
