@@ -2,34 +2,30 @@
 from the log's earlier episodes, the episode runs again, and the target's final ground-truth
 position is printed.  python replay.py LOG.jsonl EPISODE [EPISODE ...]  (repository root)"""
 
-import json, sys, os
+import json
+import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-import numpy as np
-from jaxgrasp import config as config_lib
-from jaxgrasp.experiments import action_learning as X
-from jaxgrasp.learning import action_learning as al
+
+import numpy as np  # noqa: E402
+
+from jaxgrasp import config as config_lib  # noqa: E402
+from jaxgrasp.experiments import action_learning as X  # noqa: E402
+from jaxgrasp.learning import action_learning as al  # noqa: E402
 
 cfg = config_lib.load("configs/action_learning.yaml", X.Config, [])
-eps = [json.loads(l) for l in open(sys.argv[1])]
+with open(sys.argv[1]) as f:
+    eps = [json.loads(line) for line in f]
 world = X._world(cfg)
 weights = al.weight_vector(None)
-for target_ep in map(int, sys.argv[2:]):
+for ep in map(int, sys.argv[2:]):
     memory = al.Memory()
-    for e in eps[:target_ep]:
+    for e in eps[:ep]:
         for a in e["attempts"]:
             memory.record(al.Attempt(**a))
-    rec = X._play(world, cfg, target_ep, "al", 3, memory, weights)
-    t = world.target
-    p = world.cell.object_pose(t)
-    print(
-        target_ep,
-        rec["label"],
-        rec["success"],
-        [a["cause"] for a in rec["attempts"]],
-        "final pos",
-        np.round(p[:3], 3),
-        "in_tray",
-        world.cell.in_tray(t),
-        flush=True,
-    )
+    rec = X._play(world, cfg, ep, "al", 3, memory, weights)
+    p = world.cell.object_pose(world.target)
+    causes = [a["cause"] for a in rec["attempts"]]
+    print(ep, rec["label"], rec["success"], causes, "final pos", np.round(p[:3], 3),
+          "in_tray", world.cell.in_tray(world.target), flush=True)  # fmt: skip
