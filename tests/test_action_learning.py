@@ -410,23 +410,101 @@ def test_rim_grasps_of_a_drawn_ring():
     assert PP.rim_grasps(small.astype(bool), m, pad_area_m2=24e-3 * 8e-3, max_width_m=0.076) == []
 
 
-def test_centroid_grasp_of_a_drawn_cross():
-    """Across two crossed bars at their crossing the contacts are the local width (the bars'
-    band within a pad's length), not the whole cross's extent."""
+def test_balanced_grasp_of_drawn_shapes():
+    """Across two crossed bars, a box and a ring the balanced grasp goes through the centroid
+    and its contacts are the local width (the band within a pad's length), not the whole
+    extent; across two handles in a V it slides a pad's half length towards the narrow end,
+    where the pads touch the wide end of their band at the centroid."""
     from jaxgrasp.sim import pick_place as PP
 
-    mask = np.zeros((240, 240), np.uint8)
-    for ang in (15.0, -15.0):
-        box = cv2.boxPoints(((120.0, 120.0), (200.0, 10.0), ang))
-        cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
-    p1, p2, w = PP.centroid_grasp(mask.astype(bool), (120.0, 120.0), np.pi / 2, 0.001, 0.006)
+    def drawn(boxes, size=240):
+        mask = np.zeros((size, size), np.uint8)
+        for centre, wh, ang in boxes:
+            cv2.fillConvexPoly(mask, np.round(cv2.boxPoints((centre, wh, ang))).astype(np.int32), 1)
+        return mask.astype(bool)
+
+    cross = drawn([((120.0, 120.0), (200.0, 10.0), a) for a in (15.0, -15.0)])
+    p1, p2, w = PP.balanced_grasp(cross, (120.0, 120.0), np.pi / 2, 0.001, 0.006)
     # the band |x - 120| <= 6 px: the bars' half width 5 px / cos 15 deg + 6 px * tan 15 deg
     half = 5 / np.cos(np.deg2rad(15)) + 6 * np.tan(np.deg2rad(15))
     assert abs(w - 2 * (half + 0.5) * 0.001) < 2.5e-3
     assert abs(p1[0] - 120) < 1e-9 and abs(p2[0] - 120) < 1e-9 and p1[1] < 120 < p2[1]
-    extent = np.ptp(np.nonzero(mask)[0]) * 0.001
-    assert w < 0.5 * extent
-    assert PP.centroid_grasp(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) is None
+    assert w < 0.5 * np.ptp(np.nonzero(cross)[0]) * 0.001
+    box = drawn([((120.0, 120.0), (100.0, 30.0), 0.0)])
+    p1, p2, w = PP.balanced_grasp(box, (120.0, 120.0), np.pi / 2, 0.001, 0.012)
+    assert abs(p1[0] - 120) < 1e-9 and abs(w - 0.031) < 1.5e-3
+    ring = np.zeros((240, 240), np.uint8)
+    cv2.circle(ring, (120, 120), 60, 1, -1)
+    cv2.circle(ring, (120, 120), 45, 0, -1)
+    p1, p2, w = PP.balanced_grasp(ring.astype(bool), (120.0, 120.0), 0.0, 0.001, 0.012)
+    assert abs(p1[1] - 120) < 1e-9 and abs(w - 0.121) < 1.5e-3
+    # the V: handles 100 x 12 px at y = 120 +- 15, 7 deg apart either way, narrow at +x
+    vee = drawn([((120.0, 135.0), (100.0, 12.0), -7.0), ((120.0, 105.0), (100.0, 12.0), 7.0)])
+    ys, xs = np.nonzero(vee)
+    c = (xs.mean(), ys.mean())
+    p1, p2, w = PP.balanced_grasp(vee, c, np.pi / 2, 0.001, 0.012)
+    assert abs(p1[0] - c[0] - 12.0) <= 1.0 and abs(p2[0] - p1[0]) < 1e-9
+    assert PP.balanced_grasp(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) is None
+
+
+def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:
+    """A class's footprint seen from above at yaw 0 (the object frame's x to image +u, y to
+    +v, its origin at the image centre), res_m [m/px]: boxes and lying capsules as rectangles."""
+    mask = np.zeros((size, size), np.uint8)
+    for p in cls.parts:
+        if p.shape == "box":
+            hx, hy = p.size[0], p.size[1]
+        else:  # a capsule or cylinder laid along x (pitch pi/2)
+            hx, hy = p.size[1] + p.size[0], p.size[0]
+        centre = (size / 2 + p.pos[0] / res_m, size / 2 + p.pos[1] / res_m)
+        box = cv2.boxPoints((centre, (2 * hx / res_m, 2 * hy / res_m), np.rad2deg(p.yaw)))
+        cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
+    return mask.astype(bool)
+
+
+def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics():
+    """The oracle is MuJoCo: pliers alone in the tray, grasped across their handles from their
+    drawn top view, at the mask's centroid (the pads touch the handles only at the V's wide end:
+    the pliers swing out of the jaws) and where ``balanced_grasp`` puts it (held and carried
+    into the bin), at two orientations."""
+    from jaxgrasp.sim import pick_place as PP
+
+    cell = clutter.ClutterCell()
+    res = 0.0005
+    mask = _top_view_mask(clutter.CLASSES["pliers"], res)
+    ys, xs = np.nonzero(mask)
+    c = np.array([xs.mean(), ys.mean()])
+    p1, p2, w = PP.balanced_grasp(mask, c, np.pi / 2, res, cell.gripper.pad_half[0])
+    shift_m = (0.5 * (p1 + p2) - c)[0] * res  # along the handles, towards the narrow end
+    assert 0.008 < shift_m < 0.016
+    g = cell.gripper
+    i = cell.class_index("pliers")
+    held = {}
+    for yaw in (0.4, -2.0):
+        for name, s in (
+            ("centroid", (c[0] - 128) * res),
+            ("balanced", (c[0] - 128) * res + shift_m),
+        ):
+            cell.place({"pliers": (0.38, 0.0, yaw)})
+            x0, y0 = cell.object_pose(i)[:2]
+            x, y = x0 + s * np.cos(yaw), y0 + s * np.sin(yaw)
+            f_open = 0.5 * (g.max_opening - (w + 0.024))
+            f_sq = 0.5 * g.max_opening + 0.02
+            seg = clutter.Segment
+            bx, by = cell.cfg.bin_center
+            cell.execute(
+                (x, y, 0.16, yaw, f_open),  # the gripper's y axis (its closing) across the V
+                [
+                    seg((x, y, 0.023, yaw, f_open), 0.5),
+                    seg((x, y, 0.023, yaw, f_sq), 0.4),
+                    seg((x, y, 0.18, yaw, f_sq), 0.8),
+                    seg((bx, by, 0.18, yaw, f_sq), 1.3),
+                    seg((bx, by, 0.1, yaw, 0.0), 0.3),
+                ],
+            )
+            held[name, yaw] = cell.in_bin(i)
+    cell.close()
+    assert held == {(n, y): n == "balanced" for n in ("centroid", "balanced") for y in (0.4, -2.0)}
 
 
 def test_grasp_candidates_bad_input():
@@ -437,7 +515,7 @@ def test_grasp_candidates_bad_input():
     with pytest.raises(ValueError, match="m_per_px"):
         PP.rim_grasps(np.zeros((4, 4), bool), 0.0, pad_area_m2=1e-4, max_width_m=0.07)
     with pytest.raises(ValueError, match="finite"):
-        PP.centroid_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
+        PP.balanced_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
 
 
 @needs_egl

@@ -26,7 +26,9 @@ def test_mjx_cell_has_every_class_and_no_cylinder():
     assert np.allclose(np.ptp(verts[:, 2]), 0.06, atol=1e-6)
     assert np.allclose(np.max(np.hypot(verts[:, 0], verts[:, 1])), 0.018, atol=1e-6)
     d = mjx.make_data(mjx.put_model(m))
-    assert d._impl.contact.dist.shape[0] == clutter_env.MAX_CONTACTS
+    # MJX keeps MAX_CONTACTS per contact dimension: condim 3, and 4 for the pads' contacts
+    assert set(m.geom_condim.tolist()) == {3, 4}
+    assert d._impl.contact.dist.shape[0] == 2 * clutter_env.MAX_CONTACTS
 
 
 def test_scene_table_is_the_cpu_cells_drop():

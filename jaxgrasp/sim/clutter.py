@@ -169,6 +169,11 @@ class CellConfig:
     friction: float = 0.9
     camera_dfov_deg: float = 78.0  # paper A's C920
     camera_flange_offset: float = 0.05
+    # torsional friction of the finger pads [m] (MuJoCo condim 4, elliptic cones; 0.005 is
+    # MuJoCo's default coefficient): a soft pad's contact patch resists spinning about the
+    # contact normal. With point contacts (0: condim 3, pyramidal cones) a flat part pinched at the
+    # pads' lower edge spins out of the jaws in the carry
+    pad_torsional_friction_m: float = 0.005
 
 
 def _fmt(v) -> str:
@@ -231,6 +236,16 @@ def cell_mjcf(
     xml = scene_lib.build_scene(
         chain, [], camera=cam, T_flange_cam=T_fc, table=table, timestep=cfg.timestep
     )
+    if cfg.pad_torsional_friction_m > 0:
+        # torsional friction needs elliptic friction cones: with MuJoCo's default pyramidal
+        # ones, condim-4 contacts let a ring held by its rim slide out of the jaws (0 of 12
+        # isolated rim grasps held; 12 of 12 with elliptic cones, or with condim 3)
+        xml = xml.replace(
+            f'<option timestep="{cfg.timestep!r}"/>',
+            f'<option timestep="{cfg.timestep!r}" cone="elliptic"/>',
+            1,
+        )
+        assert 'cone="elliptic"' in xml
     # the arm is a kinematic camera carrier here: its links never collide
     xml = xml.replace(
         '<default class="robot"><geom ',
@@ -259,7 +274,15 @@ def cell_mjcf(
     stroke = 0.5 * g.max_opening
     f = cfg.friction
     fj = 'damping="5" armature="0.2"'
-    pad = f'mass="0.02" friction="{g.friction!r} 0.01 0.001" rgba="0.5 0.5 0.55 1"'
+    tors = cfg.pad_torsional_friction_m
+    if not (np.isfinite(tors) and tors >= 0):
+        raise ValueError(f"pad_torsional_friction_m must be finite and >= 0, got {tors}")
+    contact = (
+        f'condim="4" friction="{g.friction!r} {tors!r} 0.001"'
+        if tors > 0
+        else (f'friction="{g.friction!r} 0.01 0.001"')
+    )
+    pad = f'mass="0.02" {contact} rgba="0.5 0.5 0.55 1"'
     bodies.append(
         f"""<body name="gripper" pos="0 0 0" gravcomp="1">
       <joint name="gx" type="slide" axis="1 0 0" damping="60" armature="0.5"/>
@@ -292,7 +315,9 @@ def cell_mjcf(
     xml = xml.replace("  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1)
     xml = xml.replace(
         '<default><default class="robot">',
-        f'<default><geom friction="{f!r} 0.01 0.001"/><default class="robot">',
+        # no torsional / rolling friction of their own (MuJoCo takes the larger of two geoms'):
+        # the pads' coefficient is the one a grasp has; condim-3 contacts ignore both
+        f'<default><geom friction="{f!r} 0 0"/><default class="robot">',
         1,
     )
     return xml.replace("</mujoco>", actuators + "</mujoco>")

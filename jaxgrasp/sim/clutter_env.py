@@ -108,6 +108,7 @@ def mjx_cell_model(
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     # MJX computes every candidate pair of a geom-type group; keep the nearest
     # MAX_GEOM_PAIRS per group (by bounding spheres) and the deepest MAX_CONTACTS contacts
+    # per contact dimension (the pads' condim-4 contacts are a group of their own)
     spec.add_numeric(name="max_geom_pairs", data=[MAX_GEOM_PAIRS])
     spec.add_numeric(name="max_contact_points", data=[MAX_CONTACTS])
     return spec.compile()

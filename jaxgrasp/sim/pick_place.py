@@ -97,25 +97,75 @@ def _check_mask_scale(mask, m_per_px) -> np.ndarray:
     return mask.astype(bool)
 
 
-def centroid_grasp(
-    mask: np.ndarray, centroid, close_dir: float, m_per_px: float, pad_half_length_m: float
+def balanced_grasp(
+    mask: np.ndarray,
+    centroid,
+    close_dir: float,
+    m_per_px: float,
+    pad_half_length_m: float,
+    flat_tol_px: float = 1.5,
 ):
-    """The grasp through ``centroid`` (uv [px]) closing along ``close_dir`` [rad, image]: its
-    contacts are the outermost ``mask`` pixels along that direction within a pad's half length
-    [m] of the grasp line. Returns (p1, p2 [px], width [m]) or None (no pixels in the band)."""
+    """The grasp closing along ``close_dir`` [rad, image] whose line of contacts passes
+    nearest the ``mask``'s centroid (uv [px]; the centre of mass of a flat part): no gravity
+    torque about the jaws' axis, which rigid pads (point contacts, no torsional friction)
+    cannot resist.
+
+    The grasp centre slides along the jaws by s (1 px steps, within the mask's extent). A pad
+    spans the band a pad's half length [m] either side of the grasp line; it touches the mask's
+    outermost edge there: the whole band if that edge is flat (a line fitted to its profile
+    rises less than ``flat_tol_px`` over the band), else the end of the band where the edge
+    sticks out. The contact line runs through the two pads' contacts. For a box, a cross or a
+    ring that is the grasp through the centroid (s = 0); for two handles in a V it slides
+    towards the narrow end by about a pad's half length, so that the pads touch the wide end of
+    their band at the centroid (in physics the centroid grasp of pliers slips, the balanced one
+    holds: tests/test_action_learning.py). Ties (half a pixel) go to the smallest |s|.
+    Returns (p1, p2 [px], width [m]) or None (no mask pixels across the centroid)."""
     mask = _check_mask_scale(mask, m_per_px)
     if not np.all(np.isfinite(centroid)) or not np.isfinite(close_dir):
         raise ValueError(f"centroid and close_dir must be finite, got {centroid}, {close_dir}")
     yy, xx = np.nonzero(mask)
     d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
     u = np.array([np.cos(close_dir), np.sin(close_dir)])
-    along, off = d @ u, d @ np.array([-u[1], u[0]])
-    band = np.abs(off) <= pad_half_length_m / m_per_px
-    if not band.any():
+    v = np.array([-u[1], u[0]])
+    along, off = d @ u, d @ v
+    half = pad_half_length_m / m_per_px
+    if along.size == 0 or not (np.abs(off) <= half).any():
         return None
-    lo, hi = along[band].min() - 0.5, along[band].max() + 0.5
-    c = np.asarray(centroid, float)
-    return c + lo * u, c + hi * u, float((hi - lo) * m_per_px)
+    # the edge profile: outermost pixel on either side per 1 px bin of ``off``
+    r = np.round(off).astype(int)
+    r0 = int(r.min())
+    n_bins = int(r.max()) - r0 + 1
+    e_lo = np.full(n_bins, np.inf)
+    e_hi = np.full(n_bins, -np.inf)
+    np.minimum.at(e_lo, r - r0, along)
+    np.maximum.at(e_hi, r - r0, along)
+    bins = np.arange(n_bins, dtype=float) + r0
+
+    def contact(sel, edge):
+        """Where a pad pressing on ``edge`` (outward positive) within bins ``sel`` touches."""
+        b, e = bins[sel], edge[sel]
+        if b.size < 2 or np.ptp(b) == 0:
+            return float(b.mean())
+        slope = np.polyfit(b, e, 1)[0]
+        if abs(slope) * (b.max() - b.min()) < flat_tol_px:
+            return float(b.mean())  # a flat face: contacts over the whole pad
+        return float(b.max() if slope > 0 else b.min())
+
+    reach = max(float(np.abs(off).max()) - half, 0.0)
+    best = None
+    for s in np.arange(-np.floor(reach), np.floor(reach) + 1.0):  # a few hundred, host side
+        sel = np.isfinite(e_lo) & (np.abs(bins - s) <= half)
+        if not sel.any():
+            continue
+        imbalance = abs(0.5 * (contact(sel, -e_lo) + contact(sel, e_hi)))
+        key = (np.round(2 * imbalance), abs(s))  # half a pixel, then nearest the centroid
+        if best is None or key < best[0]:
+            best = (key, s, float(e_lo[sel].min()), float(e_hi[sel].max()))
+    if best is None:
+        return None
+    _, s, lo, hi = best
+    c = np.asarray(centroid, float) + s * v
+    return c + (lo - 0.5) * u, c + (hi + 0.5) * u, float((hi - lo + 1) * m_per_px)
 
 
 def rim_grasps(
@@ -348,7 +398,10 @@ class PickPlaceWorld:
                 if bool(g.valid[0, k])
             ]  # fmt: skip
             # rim grasps of an object with a hole (a ring): one pad in the hole, the jaws
-            # across the band; after the antipodal ones, or (slip) before them
+            # across the band; after the antipodal ones, or (slip) first: across the
+            # diameter a ring hangs on two point contacts and swings off the pads' lower
+            # edge in the carry, the rim grasp holds it (isolated rings in physics: 12 of 12
+            # against 6 of 12)
             gr = cell.gripper
             rims = rim_grasps(
                 det.mask,
@@ -356,19 +409,20 @@ class PickPlaceWorld:
                 pad_area_m2=4 * gr.pad_half[0] * gr.pad_half[1],
                 max_width_m=gr.max_opening - cfg.grasp_clearance_m,
             )
-            tiers = [2] * len(cands) + [1] * len(rims)
+            tiers = [2] * len(cands) + [0] * len(rims)  # (tiers rank only after a slip)
             cands += rims
             centroid = None
             if "slip" in corrections:
-                # after a slip: also the grasp through the centroid across the minor axis
-                # (least torque about the jaws; for a cross or a ring the only stable one)
+                # after a slip: also the grasp across the minor axis whose contacts balance
+                # the centroid (no torque about the jaws; for a cross or a ring the grasp
+                # through the centroid, for pliers one nearer their narrow end)
                 centroid = np.array(mom.centroid)
-                across = centroid_grasp(
+                across = balanced_grasp(
                     det.mask, centroid, mom.theta + np.pi / 2, m_per_px, gr.pad_half[0]
                 )
                 if across is not None:
                     cands.insert(0, across)
-                    tiers.insert(0, 0)
+                    tiers.insert(0, 1)
             # world xy of each candidate's centre, to skip grasps that failed this episode
             c_xy = [
                 P.camera_to_base(
