@@ -26,9 +26,10 @@ def test_mjx_cell_has_every_class_and_no_cylinder():
     assert np.allclose(np.ptp(verts[:, 2]), 0.06, atol=1e-6)
     assert np.allclose(np.max(np.hypot(verts[:, 0], verts[:, 1])), 0.018, atol=1e-6)
     d = mjx.make_data(mjx.put_model(m))
-    # MJX keeps MAX_CONTACTS per contact dimension: condim 3, and 4 for the pads' contacts
-    assert set(m.geom_condim.tolist()) == {3, 4}
-    assert d._impl.contact.dist.shape[0] == 2 * clutter_env.MAX_CONTACTS
+    # point-contact pads (condim 3 only: MJX keeps MAX_CONTACTS per contact dimension)
+    assert set(m.geom_condim.tolist()) == {3}
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert d._impl.contact.dist.shape[0] == clutter_env.MAX_CONTACTS
 
 
 def test_scene_table_is_the_cpu_cells_drop():
@@ -41,7 +42,7 @@ def test_scene_table_is_the_cpu_cells_drop():
     assert sc["active"][0].sum() == len(cell.active) and sc["active"][0][target]
     for i in cell.active:
         np.testing.assert_allclose(sc["obj_qpos"][0, i], cell.object_pose(i), atol=1e-6)
-        assert cell.in_tray(i)
+    assert cell.in_tray(target)  # (a neighbour may bounce over the wall, as in the CPU run)
 
 
 def test_bad_input_is_named():

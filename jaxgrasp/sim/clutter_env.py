@@ -14,7 +14,10 @@ What differs from the CPU cell (``jaxgrasp.sim.clutter``), and why:
   grasp-trial environment does), not images. Floor and table stop colliding (the objects rest on
   the tray bottom; the four classes not in a scene fall freely far from the tray).
 - Timestep 4 ms with 5 physics steps per action (20 ms), pyramidal cones and 6 solver
-  iterations: MJX's cost grows with them; the CPU cell steps at 2 ms.
+  iterations: MJX's cost grows with them; the CPU cell steps at 2 ms with elliptic cones.
+- The finger pads are point contacts (condim 3): the CPU cell's pads have torsional friction
+  (condim 4), which needs elliptic cones. It keeps a flat part from spinning out of the jaws in
+  the carry; the RL task ends at the lift, before the carry.
 
 Scenes: ``scene_table(seeds)`` drops the objects exactly as the action-learning run does for the
 same episode seeds (``ClutterCell.reset`` in MuJoCo on the CPU) and records the settled poses;
@@ -31,6 +34,8 @@ offset from the pads' centre, its lift, cos 2 yaw, sin 2 yaw and up-axis tilt; i
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import brax.envs
 import jax
@@ -68,6 +73,9 @@ def mjx_cell_model(
 ) -> mujoco.MjModel:
     """The cell of ``jaxgrasp.sim.clutter`` (all ten classes, bodies obj0..obj9 in
     ``clutter.CLASS_NAMES`` order, the gripper) made MJX-ready, as the module docstring says."""
+    # point-contact pads (condim 3) under pyramidal cones: torsional friction needs elliptic
+    # cones (see clutter.CellConfig), which cost MJX more; the module docstring says so
+    cfg = dataclasses.replace(cfg, pad_torsional_friction_m=0.0)
     xml = clutter.cell_mjcf(jg.robots.load("melfa_rv3sd"), list(clutter.CLASS_NAMES), cfg, gripper)
     spec = mujoco.MjSpec.from_string(xml)
     spec.delete(spec.body("link1"))  # the arm: a kinematic camera carrier, no collisions
@@ -108,7 +116,7 @@ def mjx_cell_model(
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     # MJX computes every candidate pair of a geom-type group; keep the nearest
     # MAX_GEOM_PAIRS per group (by bounding spheres) and the deepest MAX_CONTACTS contacts
-    # per contact dimension (the pads' condim-4 contacts are a group of their own)
+    # (per contact dimension: all condim 3 here)
     spec.add_numeric(name="max_geom_pairs", data=[MAX_GEOM_PAIRS])
     spec.add_numeric(name="max_contact_points", data=[MAX_CONTACTS])
     return spec.compile()
