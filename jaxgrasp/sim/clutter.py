@@ -169,11 +169,12 @@ class CellConfig:
     friction: float = 0.9
     camera_dfov_deg: float = 78.0  # paper A's C920
     camera_flange_offset: float = 0.05
-    # torsional friction of the finger pads [m] (MuJoCo condim 4, elliptic cones; 0.005 is
-    # MuJoCo's default coefficient): a soft pad's contact patch resists spinning about the
-    # contact normal. With point contacts (0: condim 3, pyramidal cones) a flat part pinched at the
-    # pads' lower edge spins out of the jaws in the carry
-    pad_torsional_friction_m: float = 0.005
+    # torsional friction of the finger pads [m] (> 0: MuJoCo condim 4 with elliptic cones, e.g.
+    # MuJoCo's default 0.005): a soft pad's contact patch resists spinning about the contact
+    # normal. 0 (point contacts: condim 3, pyramidal cones) is the default: with 0.005 the
+    # action-learning run at limit 2 did worse (its first 241 episodes: 0.751, against 0.817
+    # for the code before), the cone change altering pushes as much as grasps (README)
+    pad_torsional_friction_m: float = 0.0
 
 
 def _fmt(v) -> str:
