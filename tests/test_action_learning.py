@@ -516,6 +516,8 @@ def test_grasp_candidates_bad_input():
         PP.rim_grasps(np.zeros((4, 4), bool), 0.0, pad_area_m2=1e-4, max_width_m=0.07)
     with pytest.raises(ValueError, match="finite"):
         PP.balanced_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
+    with pytest.raises(ValueError, match="pad_half_length_m"):
+        PP.balanced_grasp(np.ones((4, 4), bool), (1.0, 1.0), 0.0, 0.001, 0.0)
 
 
 @needs_egl

@@ -123,6 +123,8 @@ def balanced_grasp(
     mask = _check_mask_scale(mask, m_per_px)
     if not np.all(np.isfinite(centroid)) or not np.isfinite(close_dir):
         raise ValueError(f"centroid and close_dir must be finite, got {centroid}, {close_dir}")
+    if not (np.isfinite(pad_half_length_m) and pad_half_length_m > 0):
+        raise ValueError(f"pad_half_length_m must be finite and > 0, got {pad_half_length_m}")
     yy, xx = np.nonzero(mask)
     d = np.stack([xx - centroid[0], yy - centroid[1]], -1).astype(float)
     u = np.array([np.cos(close_dir), np.sin(close_dir)])
