@@ -6,9 +6,12 @@ import runpy
 import pytest
 
 NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.py"))
+# the sweeps (~50 s each on 2 cores) run code the default tests cover: slow
+SLOW = {"ik_mlp_sweep.py", "action_learning_sweep.py"}
+PARAMS = [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW else p for p in NOTEBOOKS]
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.name)
 def test_notebook_runs(path, capsys, monkeypatch, tmp_path):
     monkeypatch.setenv("JAXGRASP_SWEEP_EPOCHS", "2")  # the sweep notebooks: smoke-size runs
     monkeypatch.setenv("JAXGRASP_SWEEP_EPISODES", "1")
