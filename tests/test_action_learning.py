@@ -386,6 +386,24 @@ def test_cell_overrides_reach_the_physics():
     world.cell.close()
 
 
+def test_pad_torsional_friction_option():
+    """Torsional pads compile as condim-4 pads under elliptic cones; point contacts (the
+    default) as condim 3 under pyramidal ones; a negative or non-finite value is refused."""
+    import mujoco
+
+    chain = jg.robots.load("melfa_rv3sd")
+    for tors, condim, cone in ((0.0, 3, mujoco.mjtCone.mjCONE_PYRAMIDAL),
+                               (0.005, 4, mujoco.mjtCone.mjCONE_ELLIPTIC)):  # fmt: skip
+        cfg = clutter.CellConfig(pad_torsional_friction_m=tors)
+        m = mujoco.MjModel.from_xml_string(clutter.cell_mjcf(chain, ["beam"], cfg))
+        assert m.opt.cone == cone and m.geom("pad_l").condim[0] == condim
+        if tors:
+            assert np.isclose(m.geom("pad_l").friction[1], tors)
+    for bad in (-0.001, float("nan")):
+        with pytest.raises(ValueError, match="pad_torsional_friction_m"):
+            clutter.cell_mjcf(chain, ["beam"], clutter.CellConfig(pad_torsional_friction_m=bad))
+
+
 def test_rim_grasps_of_a_drawn_ring():
     """Rays from the hole's centre cross the band: p1 on the hole's edge (r 28 px), p2 on the
     outer edge (r 40 px), width 12 px; a disk (no hole) and a small hole give none."""

@@ -234,10 +234,13 @@ def cell_mjcf(
         height=0.0,
         tray=(tx, ty, cfg.tray_wall),
     )
+    tors = cfg.pad_torsional_friction_m
+    if not (np.isfinite(tors) and tors >= 0):
+        raise ValueError(f"pad_torsional_friction_m must be finite and >= 0, got {tors}")
     xml = scene_lib.build_scene(
         chain, [], camera=cam, T_flange_cam=T_fc, table=table, timestep=cfg.timestep
     )
-    if cfg.pad_torsional_friction_m > 0:
+    if tors > 0:
         # torsional friction needs elliptic friction cones: with MuJoCo's default pyramidal
         # ones, condim-4 contacts let a ring held by its rim slide out of the jaws (0 of 12
         # isolated rim grasps held; 12 of 12 with elliptic cones, or with condim 3)
@@ -246,7 +249,8 @@ def cell_mjcf(
             f'<option timestep="{cfg.timestep!r}" cone="elliptic"/>',
             1,
         )
-        assert 'cone="elliptic"' in xml
+        if 'cone="elliptic"' not in xml:
+            raise RuntimeError("the scene's <option> tag changed: elliptic cones not set")
     # the arm is a kinematic camera carrier here: its links never collide
     xml = xml.replace(
         '<default class="robot"><geom ',
@@ -275,9 +279,6 @@ def cell_mjcf(
     stroke = 0.5 * g.max_opening
     f = cfg.friction
     fj = 'damping="5" armature="0.2"'
-    tors = cfg.pad_torsional_friction_m
-    if not (np.isfinite(tors) and tors >= 0):
-        raise ValueError(f"pad_torsional_friction_m must be finite and >= 0, got {tors}")
     contact = (
         f'condim="4" friction="{g.friction!r} {tors!r} 0.001"'
         if tors > 0
