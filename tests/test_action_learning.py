@@ -525,6 +525,29 @@ def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics()
     assert held == {(n, y): n == "balanced" for n in ("centroid", "balanced") for y in (0.4, -2.0)}
 
 
+def test_contact_quality_closed_forms():
+    """A line across a box's parallel faces at angle a to their normals scores cos(a) (1 across
+    them); rim grasps of a ring push along its radii (1); a point away from any edge scores 0."""
+    from jaxgrasp.sim import pick_place as PP
+
+    box = np.zeros((120, 120), bool)
+    box[20:100, 40:70] = True  # faces at x = 39.5 and x = 69.5
+    for a in (0.0, 0.2, 0.5):
+        dy = 30.0 * np.tan(a)
+        q = PP.contact_quality(box, (39.5, 60.0 - dy / 2), (69.5, 60.0 + dy / 2))
+        assert q == pytest.approx(np.cos(a), abs=0.01)
+    assert PP.contact_quality(box, (10.0, 10.0), (20.0, 10.0)) == 0.0
+    ring = np.zeros((200, 200), np.uint8)
+    cv2.circle(ring, (100, 90), 40, 1, -1)
+    cv2.circle(ring, (100, 90), 28, 0, -1)
+    rims = PP.rim_grasps(ring.astype(bool), 0.001, pad_area_m2=24e-3 * 8e-3, max_width_m=0.076)
+    assert min(PP.contact_quality(ring.astype(bool), p1, p2) for p1, p2, _ in rims) > 0.98
+    with pytest.raises(ValueError, match="p1 and p2"):
+        PP.contact_quality(box, (np.nan, 1.0), (2.0, 2.0))
+    with pytest.raises(ValueError, match="smoothing_px"):
+        PP.contact_quality(box, (1.0, 1.0), (2.0, 2.0), smoothing_px=0.0)
+
+
 def test_grasp_candidates_bad_input():
     from jaxgrasp.sim import pick_place as PP
 
@@ -536,6 +559,34 @@ def test_grasp_candidates_bad_input():
         PP.balanced_grasp(np.zeros((4, 4), bool), (np.nan, 1.0), 0.0, 0.001, 0.006)
     with pytest.raises(ValueError, match="pad_half_length_m"):
         PP.balanced_grasp(np.ones((4, 4), bool), (1.0, 1.0), 0.0, 0.001, 0.0)
+
+
+@needs_egl
+def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
+    """With the corrections the obstacle clearance is the share of the planned pads' footprints
+    off other objects. A pen along a beam, 36 mm off its axis: the pads of the grasp across the
+    beam (inner faces 24 mm out, 8 mm thick) land on it (clearance < 0.9) and the push moves the
+    pen away from the beam. An attractor (r 18 mm) off the beam's side, 45 mm along it: inside
+    the kNN circles with the wider obstacle margin (their clearance would be 0.75), off the pads
+    (clearance 1)."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    k = al.INDICATORS.index("obstacle_clearance")
+    fixes = frozenset({"orientation", "obstacle"})
+    for name, xy in (("correction_pen", (0.38, 0.036)), ("attractor", (0.425, 0.035))):
+        world.new_episode(np.random.default_rng(0), 2)
+        world.cell.place({"beam": (0.38, 0.0, 0.0), name: (*xy, 0.0)})
+        world.target = world.cell.class_index("beam")
+        plan = world.plan(fixes, frozenset(), close_view=False)
+        assert plan is not None
+        if name == "correction_pen":
+            assert plan.indicators[k] < 0.9
+            assert plan.push is not None and plan.push["label"] == name
+            assert plan.push["end"][1] > plan.push["start"][1] > 0.0  # away from the beam
+        else:
+            assert plan.indicators[k] == 1.0
+    world.cell.close()
 
 
 @needs_egl

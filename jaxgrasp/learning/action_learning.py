@@ -15,11 +15,15 @@ localisation_consistency   the target's stereo-pair agreement: its right-image p
 depth_validity             share of the target's region with a valid disparity (eqs. 9-12)
 orientation_certainty      how far the target's axis lies from a class boundary of eq. 17 (1 for
                            round targets, whose orientation does not matter)
-obstacle_clearance         1 - the worst kNN circle overlap over the finger span (Figs. 13, 16)
+obstacle_clearance         1 - the worst kNN circle overlap over the finger span (Figs. 13, 16);
+                           for a grasp line picked from candidates (the corrections), the share
+                           of its two pads' footprints free of other objects
 reachability               the arm reaches the pre-grasp pose (jg.ik) and the opening fits
 previous_outcome           1 on a first attempt; after a failure, 1 only if the plan now corrects
                            the failure's cause
-grasp_quality              the antipodal score of the planned grasp line on the target's contour
+grasp_quality              the antipodal score of the best grasp line on the target's contour, or
+                           of the planned one (the corrections; a rim or balanced grasp: how well
+                           its line runs along the contact normals, ``contact_quality``)
 =========================  =========================================================================
 
 beta = sum_i w_i n_i (eq. 18) with weights summing to 100; a plan acts (grasps) only if beta >=

@@ -212,6 +212,41 @@ def rim_grasps(
     return out
 
 
+def contact_quality(mask: np.ndarray, p1, p2, smoothing_px: float = 2.0) -> float:
+    """How well a two-pad grasp closing from ``p1`` to ``p2`` (uv [px], on the ``mask``'s
+    edges) pushes along the surface normals: min(<u, -n1>, <-u, -n2>) clipped to [0, 1], with u
+    the unit line p1 -> p2 and n1, n2 the outward normals (the gradient of the mask smoothed
+    by a Gaussian of ``smoothing_px``, read at the two points). 1: the line runs along both
+    normals; below cos(atan(mu)): it leaves a friction cone of friction mu. The friction term
+    of ``jg.grasp.antipodal_grasps``, for grasps the contour scorer does not produce (a rim
+    grasp, with one pad in a hole, pushes on the hole's edge)."""
+    import cv2
+
+    mask = _check_mask_scale(mask, 1.0)
+    p1, p2 = np.asarray(p1, float), np.asarray(p2, float)
+    if p1.shape != (2,) or p2.shape != (2,) or not np.all(np.isfinite([*p1, *p2])):
+        raise ValueError(f"p1 and p2 must be finite uv points (2,), got {p1}, {p2}")
+    if not (np.isfinite(smoothing_px) and smoothing_px > 0):
+        raise ValueError(f"smoothing_px must be finite and > 0, got {smoothing_px}")
+    d = p2 - p1
+    if np.linalg.norm(d) < 1e-9:
+        return 0.0
+    u = d / np.linalg.norm(d)
+    blur = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), smoothing_px)
+    gy, gx = np.gradient(blur)
+
+    def outward(p):
+        i = np.clip(np.round(p[::-1]).astype(int), 0, np.array(mask.shape) - 1)
+        g = np.array([gx[i[0], i[1]], gy[i[0], i[1]]])
+        n = np.linalg.norm(g)
+        return -g / n if n > 1e-9 else None  # the mask falls off outwards
+
+    n1, n2 = outward(p1), outward(p2)
+    if n1 is None or n2 is None:
+        return 0.0  # a point away from any edge: no contact to push on
+    return float(np.clip(min(u @ -n1, -u @ -n2), 0.0, 1.0))
+
+
 class PickPlaceWorld:
     """The cell behind ``jaxgrasp.learning.action_learning.run_episode``.
 
@@ -393,11 +428,11 @@ class PickPlaceWorld:
         pick = None
         if antipodal:
             # candidates in pixels: (p1, p2, width [m]), the valid antipodal ones best first
+            valid = [k for k in range(g.score.shape[1]) if bool(g.valid[0, k])]
             cands = [
                 (np.asarray(g.p1[0, k]) / m_per_px, np.asarray(g.p2[0, k]) / m_per_px,
                  float(g.width[0, k]))
-                for k in range(g.score.shape[1])
-                if bool(g.valid[0, k])
+                for k in valid
             ]  # fmt: skip
             # rim grasps of an object with a hole (a ring): one pad in the hole, the jaws
             # across the band; after the antipodal ones, or (slip) first: across the
@@ -413,6 +448,10 @@ class PickPlaceWorld:
             )
             tiers = [2] * len(cands) + [0] * len(rims)  # (tiers rank only after a slip)
             cands += rims
+            # the grasp quality indicator of each: its antipodal score, or (a grasp the contour
+            # scorer does not make) how well its line runs along the contact normals
+            quality = [float(g.score[0, k]) for k in valid]
+            quality += [contact_quality(det.mask, a, b) for a, b, _ in rims]
             centroid = None
             if "slip" in corrections:
                 # after a slip: also the grasp across the minor axis whose contacts balance
@@ -425,6 +464,7 @@ class PickPlaceWorld:
                 if across is not None:
                     cands.insert(0, across)
                     tiers.insert(0, 1)
+                    quality.insert(0, contact_quality(det.mask, across[0], across[1]))
             # world xy of each candidate's centre, to skip grasps that failed this episode
             c_xy = [
                 P.camera_to_base(
@@ -436,12 +476,14 @@ class PickPlaceWorld:
                 for a, b, _ in cands
             ]
             pick = self._free_candidate(
-                cands, m_per_px, others_mask | det.mask, c_xy, T_bc, centroid, tiers
+                cands, m_per_px, others_mask, det.mask, c_xy, T_bc, centroid, tiers
             )
-        width = None
+        width, pads_free = None, None
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
-            c_px, close_dir, width = pick
+            k_pick, c_px, close_dir, width, pads_free = pick
+            q = quality[k_pick]
+            ind["grasp_quality"] = float(np.clip(q, 0.0, 1.0)) if np.isfinite(q) else 0.0
             p_base = P.camera_to_base(
                 cam.backproject(c_px, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
             )
@@ -489,6 +531,9 @@ class PickPlaceWorld:
                 np.max(np.where(np.asarray(obs.is_obstacle), np.asarray(obs.overlap), 0.0))
             )
             ind["obstacle_clearance"] = float(1.0 - np.clip(worst_overlap / span, 0.0, 1.0))
+            if pads_free is not None:
+                # a planned grasp line: what its two pads land on, not circles around centres
+                ind["obstacle_clearance"] = pads_free
             w = int(obs.worst)
             if w >= 0:
                 slot = int(np.nonzero(np.asarray(obs.index) == w)[0][0])
@@ -536,20 +581,22 @@ class PickPlaceWorld:
         self,
         cands,
         m_per_px: float,
-        blocked: np.ndarray,
+        others: np.ndarray,
+        target: np.ndarray,
         centres_xy,
         T_bc,
         centroid,
         tiers,
     ):
         """The first of ``cands`` ((p1, p2 [px], width [m]), best first) whose two finger
-        pads, at the opening they descend with, land on no ``blocked`` pixels (other objects
-        and the target itself; fewest such pixels if none is free), skipping candidates within
+        pads, at the opening they descend with, land on no blocked pixels (``others``: other
+        objects, and ``target``; fewest such pixels if none is free), skipping candidates within
         ``retry_exclusion`` of a grasp that failed this episode (reflection: do not repeat a
         failed grasp). With ``centroid`` (uv [px]; the slip correction) the free candidate of
         the lowest tier (``tiers``, one per candidate), then nearest to the centroid, wins
-        instead of the first: less torque about the jaws. Returns (centre uv [px], closing
-        direction [rad, image], width [m]) or None."""
+        instead of the first: less torque about the jaws. Returns (index into cands, centre uv
+        [px], closing direction [rad, image], width [m], share of the pads' footprints free of
+        ``others``) or None."""
         import cv2
 
         cfg, gr = self.cfg, self.cell.gripper
@@ -568,22 +615,26 @@ class PickPlaceWorld:
             v = np.array([-u[1], u[0]])
             c = 0.5 * (p1 + p2)
             half_open = 0.5 * (w_m + cfg.grasp_clearance_m) / m_per_px
-            hits = 0
+            hits, hits_others, n_px = 0, 0, 0
             for sgn in (-1.0, 1.0):
                 inner = c + sgn * u * half_open
                 outer = inner + sgn * u * pad_t
                 poly = np.array(
                     [inner + v * pad_l, inner - v * pad_l, outer - v * pad_l, outer + v * pad_l]
                 )
-                m = np.zeros(blocked.shape, np.uint8)
+                m = np.zeros(target.shape, np.uint8)
                 cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
-                hits += int((m.astype(bool) & blocked).sum())
+                m = m.astype(bool)
+                hits += int((m & (others | target)).sum())
+                hits_others += int((m & others).sum())
+                n_px += int(m.sum())
             if centroid is None:
                 key = (hits, 0, 0.0)
             else:
                 key = (hits, tiers[k], float(np.linalg.norm(c - centroid)))
             if best_key is None or key < best_key:
-                best, best_key = (c, float(np.arctan2(u[1], u[0])), w_m), key
+                free = 1.0 - hits_others / max(n_px, 1)
+                best, best_key = (k, c, float(np.arctan2(u[1], u[0])), w_m, free), key
             if hits == 0 and centroid is None:
                 break  # candidates come best-scored first
         return best
