@@ -31,6 +31,8 @@ def test_info_lists_robots(capsys):
         assert name in out
 
 
+# ~27 s of compiles for five robots; the bench's code runs on the device machine: slow
+@pytest.mark.slow
 def test_bench_writes_json(tmp_path, capsys):
     out = tmp_path / "b.json"
     argv = [

@@ -23,6 +23,8 @@ def _rows(out):
     return doc, {r["metric"]: r for r in doc["rows"]}
 
 
+# ~26 s (stereo calibration captures); the depth pipeline is covered by test_perception: slow
+@pytest.mark.slow
 def test_margot_depth_tiny(tmp_path):
     cfg = config_lib.load(
         CONFIG_DIR / "margot_depth.yaml",
