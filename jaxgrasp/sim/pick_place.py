@@ -603,6 +603,7 @@ class PickPlaceWorld:
         best, best_key = None, None
         pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
         pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
+        blocked = others | target
         for k, (p1, p2, w_m) in enumerate(cands):
             u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
             yaw_k = _yaw_of_image_dir(T_bc[:3, :3], float(np.arctan2(u[1], u[0])))
@@ -625,7 +626,7 @@ class PickPlaceWorld:
                 m = np.zeros(target.shape, np.uint8)
                 cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
                 m = m.astype(bool)
-                hits += int((m & (others | target)).sum())
+                hits += int((m & blocked).sum())
                 hits_others += int((m & others).sum())
                 n_px += int(m.sum())
             if centroid is None:
