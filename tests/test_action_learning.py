@@ -589,6 +589,103 @@ def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
     world.cell.close()
 
 
+def _lay_across(cell, other: str, along_m: float, blade: float) -> None:
+    """Lay ``other`` across the scissors' blade at angle ``blade`` [rad], ``along_m`` from the
+    scissors' origin at (0.38, 0), resting on the blade (8 mm thick), and let it settle."""
+    a = cell._obj_qadr[cell.class_index(other)]
+    q = blade + np.pi / 2
+    z = 0.008 + clutter.CLASSES[other].half_height + 0.002
+    xy = [0.38 + along_m * np.cos(blade), along_m * np.sin(blade)]
+    cell.data.qpos[a : a + 7] = [*xy, z, np.cos(q / 2), 0, 0, np.sin(q / 2)]
+    cell.step(0.5)
+
+
+@needs_egl
+def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip():
+    """The oracle is MuJoCo: a beam laid across one blade of the scissors, 30 mm from their
+    crossing, pins that blade: the slip correction's grasp slips with the beam on it. The
+    plan's pin push (its top stands a blade's thickness above its class's height, and it
+    touches the scissors' mask) runs along the blade, away from the scissors, the pad above
+    the blade; after it nothing rests on the scissors and the grasp holds. A beam beside the
+    scissors on the tray is no pin (no raised push)."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    cell = world.cell
+    fixes = frozenset({"slip", "orientation"})
+    yaw, blade = 0.4, 0.4 + 0.26  # the scissors' +yaw blade
+    s = cell.class_index("scissors")
+    held = {}
+    for push in (False, True):
+        world.new_episode(np.random.default_rng(0), 2)
+        cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
+        _lay_across(cell, "beam", 0.03, blade)
+        assert cell.resting_on(s) == ["beam"]
+        world.target = s
+        plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+        pu = plan.push
+        pu = pu if pu is None or "z_pad" in pu else pu.get("then")  # after any kNN push
+        assert pu is not None and pu["label"] == "beam" and pu["z_pad"] > 0.008 + 0.004
+        u = (pu["end"] - pu["start"]) / np.linalg.norm(pu["end"] - pu["start"])
+        assert u @ np.array([np.cos(blade), np.sin(blade)]) > 0.9  # along the blade, outwards
+        if push:
+            world._push_one(pu)  # the pin push alone
+            assert cell.resting_on(s) == []
+            plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+        held[push] = world.grasp(plan).verified
+    assert held == {False: False, True: True}
+    world.new_episode(np.random.default_rng(0), 2)
+    side = (0.38 - 0.05 * np.sin(yaw), 0.05 * np.cos(yaw), yaw)
+    cell.place({"scissors": (0.38, 0.0, yaw), "beam": side})
+    world.target = s
+    plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+    assert plan.push is None or ("z_pad" not in plan.push and "then" not in plan.push)
+    cell.close()
+
+
+@needs_egl
+def test_resting_on_names_the_objects_lying_on_a_target():
+    """The oracle is the layout: a beam laid across a blade of the scissors rests on them, a
+    beam beside them on the tray does not, and nothing rests on the beam."""
+    cell = clutter.ClutterCell()
+    yaw = 0.4
+    cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
+    _lay_across(cell, "beam", 0.03, yaw + 0.26)
+    s, b = cell.class_index("scissors"), cell.class_index("beam")
+    assert cell.resting_on(s) == ["beam"] and cell.resting_on(b) == []
+    cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.38 - 0.05 * np.sin(yaw), 0.05, yaw)})
+    assert cell.resting_on(s) == []
+    cell.close()
+
+
+@needs_egl
+def test_two_neighbours_resting_on_the_target_are_pushed_off_in_turn():
+    """The oracle is MuJoCo: a beam across one blade of the scissors and a correction pen
+    across the other: the cycle's push pushes one pin, looks again, and pushes the other, so
+    that nothing rests on the scissors (ground truth contacts) and the grasp holds."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    cell = world.cell
+    fixes = frozenset({"slip", "orientation"})
+    yaw = 0.4
+    world.new_episode(np.random.default_rng(0), 3)
+    layout = {"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}
+    cell.place({**layout, "correction_pen": (0.58, -0.1, 0.0)}, settle_s=0.05)
+    _lay_across(cell, "beam", 0.03, yaw + 0.26)
+    _lay_across(cell, "correction_pen", 0.035, yaw - 0.26)
+    s = cell.class_index("scissors")
+    assert cell.resting_on(s) == ["beam", "correction_pen"]
+    world.target = s
+    plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+    world.push(plan)
+    assert world._pin_pushes >= 2  # one pin each, then a look that may push again
+    assert cell.resting_on(s) == []
+    plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+    assert world.grasp(plan).verified
+    cell.close()
+
+
 @needs_egl
 def test_a_target_dropped_in_the_carry_is_found_by_the_slip_search():
     """A target on the table between the tray and the bin (where a carry drops it) is outside

@@ -395,6 +395,23 @@ class ClutterCell:
         a = self._obj_qadr[i]
         return self.data.qpos[a : a + 7].copy()
 
+    def resting_on(self, i: int) -> list[str]:
+        """Ground truth: the classes of the objects resting on object i (a contact between
+        them whose normal is within 45 deg of vertical, above object i's origin), sorted."""
+        m, d = self.model, self.data
+        body = self._body(f"obj{i}")
+        z_i = d.xpos[body][2]
+        on_top = set()
+        for k in range(d.ncon):
+            con = d.contact[k]
+            if abs(con.frame[2]) <= 0.7 or con.pos[2] <= z_i:
+                continue  # a side contact, or one below the object's origin
+            b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
+            for a, b in ((b1, b2), (b2, b1)):
+                if a == body and b not in (body, 0) and m.body(b).name.startswith("obj"):
+                    on_top.add(self.classes[int(m.body(b).name[3:])])
+        return sorted(on_top)
+
     def class_index(self, name: str) -> int:
         return self.classes.index(name)
 

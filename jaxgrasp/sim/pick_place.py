@@ -67,6 +67,13 @@ class WorldConfig:
     # is looked for from this height above the middle of the carry path (tray -> bin): a
     # target dropped in the carry lies on the table there
     search_height_m: float = 0.5
+    # with the slip correction, a neighbour resting on the target (``_pin_push``) is pushed off
+    pin_contact_px: int = 10  # border pixels it shares with the target's mask
+    pin_excess_min_m: float = 0.004  # its top above its class's height
+    pin_push_m: float = 0.06  # push length
+    pin_push_gap_m: float = 0.004  # the rear pad's start behind its near edge
+    pin_push_clearance_m: float = 0.004  # the pad's bottom above the target's top
+    pin_push_rounds: int = 3  # pin pushes per cycle at most, each after a new look
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -275,6 +282,7 @@ class PickPlaceWorld:
         self.target: int | None = None
         self.last_xy: np.ndarray | None = None
         self._failed: list = []
+        self._pin_pushes = 0  # pin pushes since the last grasp (logged with its outcome)
         g = cell.gripper
         self._stroke = 0.5 * g.max_opening
         self._grasp_fn = jax.jit(
@@ -304,6 +312,7 @@ class PickPlaceWorld:
         self.target = self.cell.reset(rng, n_objects)
         self.last_xy = None
         self._failed = []  # (xy, closing direction yaw) of this episode's failed grasps
+        self._pin_pushes = 0
         return self.target_label
 
     def target_in_bin(self) -> bool:
@@ -552,6 +561,14 @@ class PickPlaceWorld:
                 }
         else:
             ind["obstacle_clearance"] = 1.0
+        pin_seen = None  # the label of a neighbour seen resting on the target
+        if "slip" in corrections and others and face is not None:
+            # after a slip: a neighbour resting on the target holds it down while the jaws
+            # lift it (it swings out of the pads): push that one off first, above the target
+            pin = self._pin_push(det, others, depth, T_bc, z_top, np.array(mom.centroid))
+            if pin is not None:
+                pin_seen = pin["label"]
+                push = pin if push is None else {**push, "then": pin}  # after the kNN push
         ind["reachability"] = float(
             self._reachable(p_base[:2], z_pad, yaw) and width < cell.gripper.max_opening - 0.005
         )
@@ -573,9 +590,72 @@ class PickPlaceWorld:
             info={
                 "close_view": per["close"],
                 "z_top": z_top,
+                "pin_seen": pin_seen,
                 "truth_xy": [float(v) for v in cell.object_pose(self.target)[:2]],
             },
         )
+
+    def _pin_push(self, det, others, depth, T_bc, z_top: float, centroid_uv):
+        """The push that slides a neighbour resting on the target off it, or None.
+
+        A neighbour rests on the target if its mask touches the target's (at least
+        ``pin_contact_px`` pixels of it within 2 px of the target's mask) and its top face
+        (stereo ``depth`` [m], 10th percentile over its valid pixels, the camera looking down)
+        stands higher than its class's height by more than half the target's top height
+        ``z_top`` [m] (and ``pin_excess_min_m``): it lies on something, and it touches the
+        target. Of those, the one with the longest shared border is pushed ``pin_push_m``
+        along the line from the target's ``centroid_uv`` [px] through that border, away from
+        the target (for a bar lying across a scissors' blade: along the blade, off its end),
+        the rear pad starting ``pin_push_gap_m`` behind the neighbour's near edge with its
+        bottom ``pin_push_clearance_m`` above the target's top (the tray-level push would
+        catch the target). Returns a push dict (start, end [m, world xy], z_pad [m], label)."""
+        import cv2
+
+        cfg, cam, gr = self.cfg, self.cam, self.cell.gripper
+        h_cam = float(T_bc[2, 3])
+        near_target = cv2.dilate(det.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        best = None
+        for d in others:
+            border = near_target & d.mask
+            if int(border.sum()) < cfg.pin_contact_px:
+                continue
+            z = depth[d.mask]
+            z = z[np.isfinite(z)]
+            if z.size < cfg.pin_contact_px:
+                continue
+            excess = h_cam - float(np.percentile(z, 10)) - 2 * clutter.CLASSES[d.label].half_height
+            if not max(0.5 * z_top, cfg.pin_excess_min_m) <= excess <= 2 * z_top:
+                continue  # on the tray, or on something taller than the target
+            if best is None or border.sum() > best[1].sum():
+                best = (d, border)
+        if best is None:
+            return None
+        d, border = best
+        by, bx = np.nonzero(border)
+        b_px = np.array([bx.mean(), by.mean()])
+        u_img = b_px - centroid_uv
+        if np.linalg.norm(u_img) < 1e-6:
+            return None
+        u_img = u_img / np.linalg.norm(u_img)
+        # the neighbour's near edge along the push line, within the pad's length of it
+        ny, nx = np.nonzero(d.mask)
+        rel = np.stack([nx, ny], -1) - b_px
+        half_pad_px = gr.pad_half[0] * cam.fx / max(h_cam - z_top, 1e-3)
+        on_line = np.abs(rel @ np.array([-u_img[1], u_img[0]])) <= half_pad_px
+        near = float(np.min(rel[on_line] @ u_img)) if on_line.any() else 0.0
+        edge_xy = _ray_plane(b_px + near * u_img, T_bc, cam, z_top)[:2]
+        u = _ray_plane(b_px, T_bc, cam, z_top)[:2] - _ray_plane(centroid_uv, T_bc, cam, z_top)[:2]
+        u = u / max(np.linalg.norm(u), 1e-9)
+        start = edge_xy - u * (gr.pad_half[1] + cfg.pin_push_gap_m)
+        end = np.clip(
+            start + u * cfg.pin_push_m, np.asarray(self._tray_lo), np.asarray(self._tray_hi)
+        )
+        return {
+            "start": start,
+            "end": end,
+            "z_pad": z_top + cfg.pin_push_clearance_m + gr.pad_half[2],
+            "label": d.label,
+        }
 
     def _free_candidate(
         self,
@@ -649,19 +729,41 @@ class PickPlaceWorld:
 
     # --- acting ------------------------------------------------------------------------------
     def push(self, plan: al.Plan) -> None:
+        """``plan.push``, then the push chained to it under "then" (a pin push after the kNN
+        push), if any."""
+        p = plan.push
+        pins = 0
+        while p is not None:
+            self._push_one(p)
+            pins += "z_pad" in p
+            p = p.get("then")
+        # a pin still seen after the push (another neighbour resting on the target, or the
+        # pushed one only moved along it): look again and push it, up to pin_push_rounds
+        while pins and pins < self.cfg.pin_push_rounds:
+            again = self.plan(plan.corrections, frozenset(), close_view=False)
+            pin = None if again is None or again.push is None else again.push
+            pin = pin if pin is None or "z_pad" in pin else pin.get("then")
+            if pin is None:
+                break
+            self._push_one(pin)
+            pins += 1
+        if pins:
+            self._pin_pushes += pins
+
+    def _push_one(self, push: dict) -> None:
         """One finger pushes: the open gripper, its closing axis along the push, lowers its
         rear pad into the gap beside the obstacle on the target's side (``plan_push``'s start)
         and slides the obstacle away from the target; the front pad travels ahead of it. The
         closed jaw would be two pads thick, too thick for the gaps of a cluttered tray."""
         cfg, g = self.cfg, self.cell.gripper
-        start, end = np.asarray(plan.push["start"]), np.asarray(plan.push["end"])
+        start, end = np.asarray(push["start"]), np.asarray(push["end"])
         u = end - start
         u = u / max(np.linalg.norm(u), 1e-9)
         yaw = float(np.arctan2(u[1], u[0])) - np.pi / 2  # gripper y axis along the push
         # the rear pad (finger_r, at -y) on the start point: the gripper centre is ahead of it
         ahead = u * (0.5 * g.max_opening + g.pad_half[1])
         (sx, sy), (ex, ey) = start + ahead, end + ahead
-        z = g.pad_half[2] + 0.004
+        z = push.get("z_pad", g.pad_half[2] + 0.004)  # a pin push runs above the target
         self.cell.execute(
             (sx, sy, cfg.approach_z_m, yaw, 0.0),
             [
@@ -682,6 +784,7 @@ class PickPlaceWorld:
         f_sq = self._stroke + 0.02  # beyond contact: the position error is the squeeze
         slow = 1.6 if gp["slow"] else 1.0
         bx, by = cell.cfg.bin_center
+        resting = cell.resting_on(self.target)  # ground truth before the grasp (diagnostics)
         ex = cell.execute(
             (x, y, cfg.approach_z_m, yaw, f_open),
             [
@@ -709,7 +812,11 @@ class PickPlaceWorld:
             # ground truth, for diagnostics only (the loop never reads it)
             "truth_xy": plan.info["truth_xy"],
             "planned_xy": [float(x), float(y)],
+            "on_top": resting,
+            "pin_seen": plan.info.get("pin_seen"),
+            "pin_pushes": self._pin_pushes,  # since the last grasp
         }
+        self._pin_pushes = 0
         if o_carry > held and not still_there:
             return al.Outcome(True, None, info)
         self._failed.append((np.array([x, y]), yaw + np.pi / 2))
