@@ -655,6 +655,8 @@ def test_resting_on_names_the_objects_lying_on_a_target():
     assert cell.resting_on(s) == ["beam"] and cell.resting_on(b) == []
     cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.38 - 0.05 * np.sin(yaw), 0.05, yaw)})
     assert cell.resting_on(s) == []
+    with pytest.raises(ValueError, match="i must be"):
+        cell.resting_on(len(cell.classes))
     cell.close()
 
 

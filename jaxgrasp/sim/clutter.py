@@ -398,6 +398,8 @@ class ClutterCell:
     def resting_on(self, i: int) -> list[str]:
         """Ground truth: the classes of the objects resting on object i (a contact between
         them whose normal is within 45 deg of vertical, above object i's origin), sorted."""
+        if not 0 <= int(i) < len(self.classes):
+            raise ValueError(f"i must be an object index in [0, {len(self.classes)}), got {i}")
         m, d = self.model, self.data
         body = self._body(f"obj{i}")
         z_i = d.xpos[body][2]
