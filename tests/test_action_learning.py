@@ -705,3 +705,45 @@ def test_a_target_dropped_in_the_carry_is_found_by_the_slip_search():
     assert np.linalg.norm(np.asarray(plan.info["truth_xy"]) - truth) < 1e-9
     assert np.linalg.norm(np.asarray(plan.grasp["xy"]) - truth) < 0.01
     world.cell.close()
+
+
+@needs_egl
+def test_a_descent_blocked_by_a_neighbour_is_an_obstacle_failure():
+    """The oracle is MuJoCo: the grasp of lone pliers (10 mm thick; with the slip and
+    orientation corrections, a grasp that holds them) is planned, then the layout
+    changes under it. A beam (24 mm tall) beside the pliers under one pad: the descent stops
+    on the beam's top, more than 10 mm above the commanded height, the jaws close on nothing
+    above the pliers, and the failure is an obstacle. The pliers moved 60 mm away (nothing
+    under the pads): the descent reaches its height (within the position servo's lag), the jaws
+    close on nothing, and the failure is the position. The lone pliers: the descent reaches
+    its height and the grasp holds."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    cell = world.cell
+    t = cell.class_index("pliers")
+    pliers, away = (0.38, 0.0, 0.3), (0.58, 0.1, 0.0)
+    fixes = frozenset({"slip", "orientation"})  # the grasp that holds lone pliers
+    out = {}
+    for name in ("lone", "beam_under_a_pad", "moved"):
+        world.new_episode(np.random.default_rng(0), 2)
+        cell.place({"pliers": pliers, "beam": away})
+        world.target = t
+        plan = world.plan(fixes, frozenset(), close_view=False)
+        assert plan is not None
+        g, yaw = plan.grasp, plan.grasp["yaw"]
+        if name == "beam_under_a_pad":  # the beam's long axis across the jaws' axis
+            jaw = np.array([-np.sin(yaw), np.cos(yaw)])  # the gripper's y axis (closing)
+            d = 0.5 * g["opening"] + cell.gripper.pad_half[1] + 0.004
+            cell.place({"pliers": pliers, "beam": (*(np.asarray(g["xy"]) + d * jaw), yaw)})
+        if name == "moved":
+            cell.place({"pliers": (0.38, -0.06, 0.3), "beam": away})
+        out[name] = world.grasp(plan)
+    lift = {k: o.info["descent_z"] - o.info["descent_z_cmd"] for k, o in out.items()}
+    assert out["lone"].verified and lift["lone"] < 0.008
+    assert not out["moved"].verified and out["moved"].cause == "position"
+    assert lift["moved"] < 0.008
+    o = out["beam_under_a_pad"]
+    assert not o.verified and o.cause == "obstacle"
+    assert lift["beam_under_a_pad"] > 0.01 and o.info["opening_close"] < 0.003
+    cell.close()

@@ -337,11 +337,13 @@ class Segment:
 
 @dataclasses.dataclass
 class Execution:
-    """What the robot senses during a trajectory (no ground truth): the finger opening [m] at
-    the end of each segment (proprioception), and the gripper's final joint positions."""
+    """What the robot senses during a trajectory (no ground truth): the finger opening [m] and
+    the gripper's height [m, base frame] at the end of each segment (proprioception: the finger
+    and lift joints' encoders), and the gripper's final joint positions."""
 
     opening_m: np.ndarray  # (n_segments,)
     gripper_q: np.ndarray  # (6,)
+    z_m: np.ndarray  # (n_segments,) a descent blocked by something ends above its target
 
 
 class ClutterCell:
@@ -547,12 +549,12 @@ class ClutterCell:
     def execute(self, start: tuple, segments: list[Segment]) -> Execution:
         """Put the gripper at ``start`` (x, y, z, yaw, finger), free of contact above the tray,
         run the segments under position control (targets interpolated linearly) and park it.
-        Returns the finger opening at the end of each segment."""
+        Returns the finger opening and the gripper's height at the end of each segment."""
         self._set_gripper(start)
         mujoco.mj_forward(self.model, self.data)
         dt = self.model.opt.timestep
         prev = np.asarray(start, float)
-        openings = []
+        openings, heights = [], []
         for seg in segments:
             tgt = np.asarray(seg.target, float)
             n = max(int(round(seg.duration / dt)), 1)
@@ -562,13 +564,14 @@ class ClutterCell:
                 mujoco.mj_step(self.model, self.data)
             prev = tgt
             openings.append(self.opening())
+            heights.append(float(self.data.qpos[self._g_qadr + 2]))
         a = self._g_qadr
         gq = self.data.qpos[a : a + 6].copy()
         if not np.all(np.isfinite(self.data.qpos)):
             raise FloatingPointError("the simulation diverged (non-finite state)")
         self._park_gripper()
         self.step(0.3)  # whatever was released settles
-        return Execution(np.array(openings), gq)
+        return Execution(np.array(openings), gq, np.array(heights))
 
     # --- the camera --------------------------------------------------------------------------
     def render(self, q_arm: np.ndarray, *, rgb_only: bool = False) -> scene_lib.Frame:

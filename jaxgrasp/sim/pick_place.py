@@ -74,6 +74,9 @@ class WorldConfig:
     pin_push_gap_m: float = 0.004  # the rear pad's start behind its near edge
     pin_push_clearance_m: float = 0.004  # the pad's bottom above the target's top
     pin_push_rounds: int = 3  # pin pushes per cycle at most, each after a new look
+    # a descent that stops this far above its commanded height stood on something: a grasp
+    # whose jaws then close on nothing failed for an obstacle, not for its position
+    blocked_descent_m: float = 0.01
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -815,12 +818,20 @@ class PickPlaceWorld:
             "on_top": resting,
             "pin_seen": plan.info.get("pin_seen"),
             "pin_pushes": self._pin_pushes,  # since the last grasp
+            "descent_z": float(ex.z_m[0]),  # where the descent stopped (proprioception)
+            "descent_z_cmd": float(zp),
         }
         self._pin_pushes = 0
         if o_carry > held and not still_there:
             return al.Outcome(True, None, info)
         self._failed.append((np.array([x, y]), yaw + np.pi / 2))
-        if o_close <= held:
+        blocked = float(ex.z_m[0]) - zp > cfg.blocked_descent_m
+        if o_close <= held and blocked:
+            # the jaws closed on nothing, high above the target: the gripper stood on a
+            # neighbour (a tall one beside it, or one lying across it); moving the grasp
+            # (position) would not help, clearing the way (obstacle) may
+            cause = "obstacle"
+        elif o_close <= held:
             cause = "position"  # the jaws closed on nothing
         elif (
             o_close > gp["width"] + 0.012
