@@ -747,3 +747,13 @@ def test_a_descent_blocked_by_a_neighbour_is_an_obstacle_failure():
     assert not o.verified and o.cause == "obstacle"
     assert lift["beam_under_a_pad"] > 0.01 and o.info["opening_close"] < 0.003
     cell.close()
+
+
+def test_world_config_rejects_negative_and_non_finite_settings():
+    from jaxgrasp.sim import pick_place
+
+    assert pick_place.WorldConfig().blocked_descent_m == 0.01
+    with pytest.raises(ValueError, match="blocked_descent_m"):
+        pick_place.WorldConfig(blocked_descent_m=-0.01)
+    with pytest.raises(ValueError, match="mu"):
+        pick_place.WorldConfig(mu=float("nan"))

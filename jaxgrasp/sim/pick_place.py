@@ -78,6 +78,14 @@ class WorldConfig:
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
 
+    def __post_init__(self):
+        # every setting is a length, angle, count, scale or time: finite and >= 0 (a negative
+        # blocked_descent_m, say, would call every empty close an obstacle)
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"WorldConfig.{f.name} must be finite and >= 0, got {v}")
+
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
     v = R_base_cam @ np.array([np.cos(theta_img), np.sin(theta_img), 0.0])
