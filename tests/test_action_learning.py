@@ -564,11 +564,11 @@ def test_grasp_candidates_bad_input():
 @needs_egl
 def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
     """With the corrections the obstacle clearance is the share of the planned pads' footprints
-    off other objects. A pen along a beam, 36 mm off its axis: the pads of the grasp across the
-    beam (inner faces 24 mm out, 8 mm thick) land on it (clearance < 0.9) and the push moves the
-    pen away from the beam. An attractor (r 18 mm) off the beam's side, 45 mm along it: inside
-    the kNN circles with the wider obstacle margin (their clearance would be 0.75), off the pads
-    (clearance 1)."""
+    (and the palm's) off other objects. A pen along a beam, 36 mm off its axis: the pads of the
+    grasp across the beam (inner faces 24 mm out, 8 mm thick) land on it (clearance < 0.9) and
+    the push moves the pen away from the beam. An attractor (r 18 mm) off the beam's side, 45 mm
+    along it: inside the kNN circles with the wider obstacle margin (their clearance would be
+    0.75), off the pads (clearance 1)."""
     from jaxgrasp.sim import pick_place
 
     world = pick_place.PickPlaceWorld(clutter.ClutterCell())
@@ -586,7 +586,67 @@ def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
             assert plan.push["end"][1] > plan.push["start"][1] > 0.0  # away from the beam
         else:
             assert plan.indicators[k] == 1.0
+    # the palm (the bar that carries the fingers) reaches 58 mm each way along the closing
+    # direction, its underside 20 mm above the pads' centre: an attractor (60 mm tall) 70 mm
+    # beside the scissors, off the pads and outside the kNN circles, stands under its end: the
+    # plan names it, lowers the clearance and pushes it away, the rear pad starting beyond the
+    # scissors; at 100 mm it is out of reach: no push
+    _palm_layout(world, 0.07)
+    plan = world.plan(fixes, frozenset(), close_view=False)
+    assert plan.info["palm_seen"] == "attractor" and plan.indicators[k] < 1.0
+    pu = plan.push
+    assert pu is not None and pu["label"] == "attractor" and "then" not in pu
+    assert pu["end"][1] > pu["start"][1] > 0.03
+    _palm_layout(world, 0.10)
+    plan = world.plan(fixes, frozenset(), close_view=False)
+    assert plan.info["palm_seen"] is None and plan.push is None and plan.indicators[k] == 1.0
     world.cell.close()
+
+
+def _palm_layout(world, attractor_y: float):
+    """Scissors at (0.38, 0) along x, an attractor (60 mm tall) at (0.38, attractor_y)."""
+    world.new_episode(np.random.default_rng(0), 2)
+    world.cell.place({"scissors": (0.38, 0.0, 0.0), "attractor": (0.38, attractor_y, 0.0)})
+    world.target = world.cell.class_index("scissors")
+
+
+@needs_egl
+@pytest.mark.slow  # ~40 s on 2 cores: two grasps and a push in physics
+def test_the_palm_push_lets_the_descent_reach_its_height():
+    """The oracle is MuJoCo, in the palm layout of the test above: without the push the
+    descent stops on the attractor (more than blocked_descent_m high: an obstacle failure);
+    after the plan's push the attractor stands out of reach, the plan sees the palm clear and
+    the descent reaches its height."""
+    from jaxgrasp.sim import pick_place
+
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    cell, cfg = world.cell, world.cfg
+    fixes = frozenset({"orientation", "obstacle"})
+    for push in (False, True):
+        _palm_layout(world, 0.07)
+        plan = world.plan(fixes, frozenset(), close_view=False)
+        if push:
+            world.push(plan)
+            assert cell.object_pose(cell.class_index("attractor"))[1] > 0.07 + 0.02
+            plan = world.plan(fixes, frozenset(), close_view=False)
+            assert plan.info["palm_seen"] is None
+        out = world.grasp(plan)
+        stop = out.info["descent_z"] - out.info["descent_z_cmd"]
+        if push:
+            assert stop < cfg.blocked_descent_m
+        else:
+            assert stop > cfg.blocked_descent_m and out.cause == "obstacle"
+    cell.close()
+
+
+def test_chained_pushes_keep_their_order():
+    from jaxgrasp.sim import pick_place
+
+    a, b, c = ({"label": n} for n in "abc")
+    assert pick_place._chain(None, a) == a
+    chain = pick_place._chain(pick_place._chain(a, b), c)
+    assert [chain["label"], chain["then"]["label"], chain["then"]["then"]["label"]] == list("abc")
+    assert "then" not in a  # the pushes themselves are not changed
 
 
 def _lay_across(cell, other: str, along_m: float, blade: float) -> None:

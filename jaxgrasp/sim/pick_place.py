@@ -77,6 +77,11 @@ class WorldConfig:
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
+    # the palm (the bar that carries the fingers, as long as the full opening) comes down with
+    # the pads: a neighbour under it taller than its underside less this stops the descent
+    palm_clearance_m: float = 0.003
+    palm_contact_px: int = 20  # pixels of a neighbour under the palm's footprint that count
+    palm_push_beyond_m: float = 0.015  # a palm push leaves the neighbour this far out of reach
 
     def __post_init__(self):
         # every setting is a length, angle, count, scale or time: finite and >= 0 (a negative
@@ -104,6 +109,14 @@ def _ray_plane(uv, T_base_cam: np.ndarray, cam, z_plane: float) -> np.ndarray:
     o = T_base_cam[:3, 3]
     s = (z_plane - o[2]) / d[2]
     return o + s * d
+
+
+def _chain(first: dict | None, then: dict) -> dict:
+    """Push ``then`` after the chain of pushes ``first`` (None: none) (each may hold the next
+    under "then")."""
+    if first is None:
+        return then
+    return {**first, "then": _chain(first.get("then"), then)}
 
 
 def _check_mask_scale(mask, m_per_px) -> np.ndarray:
@@ -396,7 +409,7 @@ class PickPlaceWorld:
         ind["detection_confidence"] = det.confidence
         # depth of the target from the stereo-like pair (paper A's block matching, eqs. 9-12)
         q_l = per["q_left"]
-        face = None
+        face, depth = None, None
         try:
             depth = P.stereo_depth(
                 per["left"],
@@ -441,10 +454,12 @@ class PickPlaceWorld:
         ind["grasp_quality"] = float(np.clip(score, 0.0, 1.0)) if np.isfinite(score) else 0.0
         round_ = mom.eccentricity < cfg.round_eccentricity
         antipodal = bool({"orientation", "slip", "obstacle"} & corrections)
+        others_dets = [d for d in per["detections"] if d is not det]
         others_mask = np.zeros_like(det.mask)
-        for d in per["detections"]:
-            if d is not det:
-                others_mask |= d.mask
+        for d in others_dets:
+            others_mask |= d.mask
+        depth_below = cfg.grasp_depth_slip_m if "slip" in corrections else cfg.grasp_depth_m
+        z_pad = max(z_top - depth_below, cell.gripper.pad_half[2] + 0.003)
         pick = None
         if antipodal:
             # candidates in pixels: (p1, p2, width [m]), the valid antipodal ones best first
@@ -496,12 +511,13 @@ class PickPlaceWorld:
                 for a, b, _ in cands
             ]
             pick = self._free_candidate(
-                cands, m_per_px, others_mask, det.mask, c_xy, T_bc, centroid, tiers
-            )
-        width, pads_free = None, None
+                cands, m_per_px, others_mask, det.mask, c_xy, T_bc, centroid, tiers,
+                palm=(others_dets, depth, z_pad),
+            )  # fmt: skip
+        width, pads_free, palm_blockers, palm_free = None, None, [], 1.0
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
-            k_pick, c_px, close_dir, width, pads_free = pick
+            k_pick, c_px, close_dir, width, pads_free, palm_blockers, palm_free = pick
             q = quality[k_pick]
             ind["grasp_quality"] = float(np.clip(q, 0.0, 1.0)) if np.isfinite(q) else 0.0
             p_base = P.camera_to_base(
@@ -522,8 +538,6 @@ class PickPlaceWorld:
         # the gripper's y axis (its closing direction) along close_dir, in the world
         yaw = _yaw_of_image_dir(T_bc[:3, :3], close_dir) - np.pi / 2
         yaw = float((yaw + np.pi / 2) % np.pi - np.pi / 2)  # jaws are symmetric
-        depth_below = cfg.grasp_depth_slip_m if "slip" in corrections else cfg.grasp_depth_m
-        z_pad = max(z_top - depth_below, cell.gripper.pad_half[2] + 0.003)
         # kNN clutter analysis over the other detections (centres on a plane 1.5 cm up)
         centres, radii = [], []
         others = [d for d in per["detections"] if d is not det]
@@ -552,8 +566,9 @@ class PickPlaceWorld:
             )
             ind["obstacle_clearance"] = float(1.0 - np.clip(worst_overlap / span, 0.0, 1.0))
             if pads_free is not None:
-                # a planned grasp line: what its two pads land on, not circles around centres
-                ind["obstacle_clearance"] = pads_free
+                # a planned grasp line: what its two pads and its palm come down on, not
+                # circles around centres
+                ind["obstacle_clearance"] = pads_free * palm_free
             w = int(obs.worst)
             if w >= 0:
                 slot = int(np.nonzero(np.asarray(obs.index) == w)[0][0])
@@ -572,6 +587,16 @@ class PickPlaceWorld:
                 }
         else:
             ind["obstacle_clearance"] = 1.0
+        palm_seen = None  # the label of the tallest neighbour under the palm
+        if palm_blockers:
+            # the palm would stand on it (the descent stops, the pads grip high or nothing):
+            # push it out of the palm's reach (in place of its kNN push, which moves it less)
+            d_block, top = palm_blockers[0]
+            palm_seen = d_block.label
+            pp = self._palm_push(d_block, top, c_px, p_base[:2], T_bc)
+            if pp is not None:
+                same = push is not None and push["label"] == d_block.label
+                push = pp if push is None or same else _chain(push, pp)
         pin_seen = None  # the label of a neighbour seen resting on the target
         if "slip" in corrections and others and face is not None:
             # after a slip: a neighbour resting on the target holds it down while the jaws
@@ -579,7 +604,7 @@ class PickPlaceWorld:
             pin = self._pin_push(det, others, depth, T_bc, z_top, np.array(mom.centroid))
             if pin is not None:
                 pin_seen = pin["label"]
-                push = pin if push is None else {**push, "then": pin}  # after the kNN push
+                push = _chain(push, pin)  # after the kNN and palm pushes
         ind["reachability"] = float(
             self._reachable(p_base[:2], z_pad, yaw) and width < cell.gripper.max_opening - 0.005
         )
@@ -602,6 +627,7 @@ class PickPlaceWorld:
                 "close_view": per["close"],
                 "z_top": z_top,
                 "pin_seen": pin_seen,
+                "palm_seen": palm_seen,
                 "truth_xy": [float(v) for v in cell.object_pose(self.target)[:2]],
             },
         )
@@ -678,6 +704,7 @@ class PickPlaceWorld:
         T_bc,
         centroid,
         tiers,
+        palm=None,
     ):
         """The first of ``cands`` ((p1, p2 [px], width [m]), best first) whose two finger
         pads, at the opening they descend with, land on no blocked pixels (``others``: other
@@ -687,7 +714,11 @@ class PickPlaceWorld:
         the lowest tier (``tiers``, one per candidate), then nearest to the centroid, wins
         instead of the first: less torque about the jaws. Returns (index into cands, centre uv
         [px], closing direction [rad, image], width [m], share of the pads' footprints free of
-        ``others``) or None."""
+        ``others``) or None. With ``palm`` (the other detections, the stereo depth [m] or None,
+        the pads' height z_pad [m]) the tuple ends with the chosen grasp's palm blockers and the
+        share of its palm footprint free of them (``_palm_blockers``): the grasp stays the one
+        the pads choose (one moved off for the palm's sake slips where the pads chose well),
+        and a blocker is pushed out of the way instead."""
         import cv2
 
         cfg, gr = self.cfg, self.cell.gripper
@@ -727,9 +758,95 @@ class PickPlaceWorld:
             if best_key is None or key < best_key:
                 free = 1.0 - hits_others / max(n_px, 1)
                 best, best_key = (k, c, float(np.arctan2(u[1], u[0])), w_m, free), key
+                best_yaw = yaw_k
             if hits == 0 and centroid is None:
                 break  # candidates come best-scored first
+        if palm is not None and best is not None:
+            best = (*best, *self._palm_blockers(centres_xy[best[0]], best_yaw, T_bc, *palm))
         return best
+
+    def _palm_blockers(self, xy, yaw_close: float, T_bc, others, depth, z_pad: float):
+        """The neighbours the palm would come down on, for a grasp at world ``xy`` [m] closing
+        along world yaw ``yaw_close`` [rad] with the pads' centre at ``z_pad`` [m].
+
+        The palm's footprint (a bar as long as the full opening plus both pads, along the
+        closing direction, a pad's length across) is projected into the left image at the
+        height of its underside; a neighbour (``others``: detections) with at least
+        ``palm_contact_px`` pixels in it blocks if its top stands higher than that underside
+        less ``palm_clearance_m``: its class's height on the tray bottom, or higher where the
+        stereo ``depth`` [m] (None: none) of those pixels says so (it lies on something).
+        Returns ([(detection, top height [m])], tallest first; the share of the footprint's
+        pixels outside the blockers' masks)."""
+        import cv2
+
+        if not others:
+            return [], 1.0
+        cfg, gr = self.cfg, self.cell.gripper
+        z_palm = z_pad + gr.pad_half[2]  # the palm's underside at the end of the descent
+        along = np.array([np.cos(yaw_close), np.sin(yaw_close)])
+        across = np.array([-along[1], along[0]])
+        half_len, half_w = 0.5 * gr.max_opening + 2 * gr.pad_half[1], gr.pad_half[0]
+        corners = np.array(
+            [
+                [*(np.asarray(xy) + sa * half_len * along + sb * half_w * across), z_palm]
+                for sa, sb in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+            ]
+        )
+        R, t = T_bc[:3, :3], T_bc[:3, 3]
+        uv = self.cam.project((corners - t) @ R)  # base -> camera frame: R^T (p - t)
+        foot = np.zeros(others[0].mask.shape, np.uint8)
+        cv2.fillConvexPoly(foot, np.round(uv).astype(np.int32), 1)
+        foot = foot.astype(bool)
+        h_cam = float(T_bc[2, 3])
+        blockers, blocked = [], np.zeros_like(foot)
+        for d in others:
+            under = foot & d.mask
+            if int(under.sum()) < cfg.palm_contact_px:
+                continue
+            top = 2 * clutter.CLASSES[d.label].half_height
+            if depth is not None:
+                z = depth[under]
+                z = z[np.isfinite(z)]
+                if z.size >= cfg.palm_contact_px:
+                    top = max(top, h_cam - float(np.percentile(z, 10)))
+            if top > z_palm - cfg.palm_clearance_m:
+                blockers.append((d, top))
+                blocked |= under
+        blockers.sort(key=lambda b: -b[1])
+        return blockers, 1.0 - float(blocked.sum()) / max(int(foot.sum()), 1)
+
+    def _palm_push(self, d, top: float, c_px, grasp_xy, T_bc):
+        """The push that moves neighbour ``d`` (a detection whose top stands ``top`` [m] high)
+        out of the palm's reach around the grasp at ``c_px`` [px] (world ``grasp_xy`` [m]):
+        along the line from the grasp through the neighbour's mask centroid, the rear pad
+        starting ``pin_push_gap_m`` behind the neighbour's near edge on that line, the near edge
+        ending ``palm_push_beyond_m`` past half the full opening plus both pads. Returns a push
+        dict (start, end [m, world xy], label) or None (nothing of it on the line)."""
+        cfg, cam, gr = self.cfg, self.cam, self.cell.gripper
+        h_cam = float(T_bc[2, 3])
+        ny, nx = np.nonzero(d.mask)
+        u_img = np.array([nx.mean(), ny.mean()]) - np.asarray(c_px)
+        if np.linalg.norm(u_img) < 1e-6:
+            return None
+        u_img = u_img / np.linalg.norm(u_img)
+        rel = np.stack([nx, ny], -1) - np.asarray(c_px)
+        half_pad_px = gr.pad_half[0] * cam.fx / max(h_cam - 0.5 * top, 1e-3)
+        on_line = (np.abs(rel @ np.array([-u_img[1], u_img[0]])) <= half_pad_px) & (rel @ u_img > 0)
+        if not on_line.any():
+            return None
+        near = float(np.min(rel[on_line] @ u_img))
+        edge_xy = _ray_plane(np.asarray(c_px) + near * u_img, T_bc, cam, 0.5 * top)[:2]
+        u = edge_xy - np.asarray(grasp_xy)
+        e = float(np.linalg.norm(u))
+        if e < 1e-6:
+            return None
+        u = u / e
+        reach = 0.5 * gr.max_opening + 2 * gr.pad_half[1]
+        back = gr.pad_half[1] + cfg.pin_push_gap_m
+        start = edge_xy - u * back
+        travel = back + max(reach + cfg.palm_push_beyond_m - e, 0.0)
+        end = np.clip(start + u * travel, np.asarray(self._tray_lo), np.asarray(self._tray_hi))
+        return {"start": start, "end": end, "label": d.label}
 
     def _reachable(self, xy, z_pad: float, yaw: float) -> bool:
         """Whether the arm's flange reaches the grasp pose, pointing down, ``gripper_length``
@@ -752,8 +869,9 @@ class PickPlaceWorld:
         # pushed one only moved along it): look again and push it, up to pin_push_rounds
         while pins and pins < self.cfg.pin_push_rounds:
             again = self.plan(plan.corrections, frozenset(), close_view=False)
-            pin = None if again is None or again.push is None else again.push
-            pin = pin if pin is None or "z_pad" in pin else pin.get("then")
+            pin = None if again is None else again.push
+            while pin is not None and "z_pad" not in pin:
+                pin = pin.get("then")
             if pin is None:
                 break
             self._push_one(pin)
