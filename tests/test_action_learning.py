@@ -2,6 +2,7 @@
 arithmetic, the cycle logic on constructed worlds, the colour detector and top-face
 localisation on synthetic images, a push in physics, and whole episodes (resumable) on the CPU."""
 
+import dataclasses
 import json
 
 import cv2
@@ -371,15 +372,20 @@ def test_config_validation():
         X.Config(experiment="action-learning", weights={"nope": 1.0})
     with pytest.raises(ValueError, match="cell has unknown keys"):
         X.Config(experiment="action-learning", cell={"pad_colour": 1})
+    with pytest.raises(ValueError, match="world has unknown keys"):
+        X.Config(experiment="action-learning", world={"palm": True})
 
 
 def test_cell_overrides_reach_the_physics():
-    """A config's ``cell`` entries build the world's CellConfig (YAML lists become tuples)."""
+    """A config's ``cell`` entries build the world's CellConfig (YAML lists become tuples), its
+    ``world`` entries the WorldConfig."""
     from jaxgrasp.experiments import action_learning as X
 
-    cfg = X.Config(experiment="action-learning", cell={"friction": 0.55, "tray_half": [0.1, 0.12]})
+    cell = {"friction": 0.55, "tray_half": [0.1, 0.12]}
+    cfg = X.Config(experiment="action-learning", cell=cell, world={"palm_check": True})
     world = X._world(cfg)
     assert world.cell.cfg.friction == 0.55 and world.cell.cfg.tray_half == (0.1, 0.12)
+    assert world.cfg.palm_check
     # the default geom friction of the compiled model (MuJoCo reads it from the MJCF)
     floor = world.cell.model.geom_friction[:, 0]
     assert np.isclose(floor, 0.55).any()
@@ -586,12 +592,16 @@ def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
             assert plan.push["end"][1] > plan.push["start"][1] > 0.0  # away from the beam
         else:
             assert plan.indicators[k] == 1.0
-    # the palm (the bar that carries the fingers) reaches 58 mm each way along the closing
-    # direction, its underside 20 mm above the pads' centre: an attractor (60 mm tall) 70 mm
-    # beside the scissors, off the pads and outside the kNN circles, stands under its end: the
-    # plan names it, lowers the clearance and pushes it away, the rear pad starting beyond the
-    # scissors; at 100 mm it is out of reach: no push
+    # with palm_check: the palm (the bar that carries the fingers) reaches 58 mm each way along
+    # the closing direction, its underside 20 mm above the pads' centre: an attractor (60 mm
+    # tall) 70 mm beside the scissors, off the pads and outside the kNN circles, stands under
+    # its end: the plan names it, lowers the clearance and pushes it away, the rear pad
+    # starting beyond the scissors; at 100 mm it is out of reach: no push; without palm_check
+    # (the default) the plan does not look
     _palm_layout(world, 0.07)
+    plan = world.plan(fixes, frozenset(), close_view=False)
+    assert plan.info["palm_seen"] is None and plan.push is None
+    world.cfg = dataclasses.replace(world.cfg, palm_check=True)
     plan = world.plan(fixes, frozenset(), close_view=False)
     assert plan.info["palm_seen"] == "attractor" and plan.indicators[k] < 1.0
     pu = plan.push
@@ -619,7 +629,9 @@ def test_the_palm_push_lets_the_descent_reach_its_height():
     the descent reaches its height."""
     from jaxgrasp.sim import pick_place
 
-    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    world = pick_place.PickPlaceWorld(
+        clutter.ClutterCell(), pick_place.WorldConfig(palm_check=True)
+    )
     cell, cfg = world.cell, world.cfg
     fixes = frozenset({"orientation", "obstacle"})
     for push in (False, True):

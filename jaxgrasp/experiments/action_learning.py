@@ -56,6 +56,8 @@ class Config:
     ablation: bool = True
     # overrides of jaxgrasp.sim.clutter.CellConfig (the cell's geometry, physics and pads)
     cell: dict = dataclasses.field(default_factory=dict)
+    # overrides of jaxgrasp.sim.pick_place.WorldConfig (perception and planning settings)
+    world: dict = dataclasses.field(default_factory=dict)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -80,12 +82,15 @@ class Config:
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
         from jaxgrasp.sim.clutter import CellConfig
+        from jaxgrasp.sim.pick_place import WorldConfig
 
-        known = {f.name for f in dataclasses.fields(CellConfig)}
-        if set(self.cell) - known:
-            raise ValueError(
-                f"cell has unknown keys {sorted(set(self.cell) - known)}; valid: {sorted(known)}"
-            )
+        for name, cls in (("cell", CellConfig), ("world", WorldConfig)):
+            known = {f.name for f in dataclasses.fields(cls)}
+            unknown = set(getattr(self, name)) - known
+            if unknown:
+                raise ValueError(
+                    f"{name} has unknown keys {sorted(unknown)}; valid: {sorted(known)}"
+                )
 
 
 MODES = {  # condition -> (learning, corrections fixed from the first cycle), report tag
@@ -117,7 +122,8 @@ def _world(cfg: Config):
     from jaxgrasp.sim import clutter, pick_place
 
     cell_cfg = clutter.CellConfig(**{k: _tuple(v) for k, v in cfg.cell.items()})
-    return pick_place.PickPlaceWorld(clutter.ClutterCell(jg.robots.load(cfg.robot), cell_cfg))
+    cell = clutter.ClutterCell(jg.robots.load(cfg.robot), cell_cfg)
+    return pick_place.PickPlaceWorld(cell, pick_place.WorldConfig(**cfg.world))
 
 
 def _tuple(v):

@@ -78,7 +78,10 @@ class WorldConfig:
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
     # the palm (the bar that carries the fingers, as long as the full opening) comes down with
-    # the pads: a neighbour under it taller than its underside less this stops the descent
+    # the pads: with palm_check, a neighbour under it taller than its underside less
+    # palm_clearance_m counts against the obstacle clearance and is pushed out of its reach
+    # (off by default: tried in ../experiments/results/action_learning_cpu_tries/palm_check/)
+    palm_check: bool = False
     palm_clearance_m: float = 0.003
     palm_contact_px: int = 20  # pixels of a neighbour under the palm's footprint that count
     palm_push_beyond_m: float = 0.015  # a palm push leaves the neighbour this far out of reach
@@ -512,12 +515,13 @@ class PickPlaceWorld:
             ]
             pick = self._free_candidate(
                 cands, m_per_px, others_mask, det.mask, c_xy, T_bc, centroid, tiers,
-                palm=(others_dets, depth, z_pad),
+                palm=(others_dets, depth, z_pad) if cfg.palm_check else None,
             )  # fmt: skip
         width, pads_free, palm_blockers, palm_free = None, None, [], 1.0
         if pick is not None:
             # the antipodal grasp in pixels whose finger placements are free of other objects
-            k_pick, c_px, close_dir, width, pads_free, palm_blockers, palm_free = pick
+            k_pick, c_px, close_dir, width, pads_free, *palm_out = pick
+            palm_blockers, palm_free = palm_out or ([], 1.0)
             q = quality[k_pick]
             ind["grasp_quality"] = float(np.clip(q, 0.0, 1.0)) if np.isfinite(q) else 0.0
             p_base = P.camera_to_base(
