@@ -25,6 +25,7 @@ Units: metres, radians, seconds; the world frame is the arm's base frame.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -112,6 +113,27 @@ def _ray_plane(uv, T_base_cam: np.ndarray, cam, z_plane: float) -> np.ndarray:
     o = T_base_cam[:3, 3]
     s = (z_plane - o[2]) / d[2]
     return o + s * d
+
+
+@functools.cache
+def _antipodal_scorer(mu: float, gripper_width_m: float, pad_length_m: float, top_k: int):
+    """The jitted antipodal scorer of one gripper and setting, shared by every world built with
+    them (a world per test or per worker would otherwise compile its own)."""
+    return jax.jit(
+        lambda pts, m, s: jg.grasp.antipodal_grasps(
+            pts,
+            mask=m,
+            scale=s,
+            mu=mu,
+            gripper_width=gripper_width_m,
+            pad_length=pad_length_m,
+            top_k=top_k,
+        )
+    )
+
+
+# jg.ik on a chain passed as an argument (a pytree): one compile for every world of a robot
+_ik_flange = jax.jit(lambda chain, T, key: jg.ik(chain, T, key=key))
 
 
 def _chain(first: dict | None, then: dict) -> dict:
@@ -312,19 +334,10 @@ class PickPlaceWorld:
         self._pin_pushes = 0  # pin pushes since the last grasp (logged with its outcome)
         g = cell.gripper
         self._stroke = 0.5 * g.max_opening
-        self._grasp_fn = jax.jit(
-            lambda pts, m, s: jg.grasp.antipodal_grasps(
-                pts,
-                mask=m,
-                scale=s,
-                mu=cfg.mu,
-                gripper_width=g.max_opening - 0.01,
-                pad_length=2 * g.pad_half[0],
-                top_k=cfg.grasp_candidates,
-            )
+        self._grasp_fn = _antipodal_scorer(
+            cfg.mu, g.max_opening - 0.01, 2 * g.pad_half[0], cfg.grasp_candidates
         )
         self._flange = cell.chain.flange()
-        self._ik = jax.jit(lambda T, key: jg.ik(self._flange, T, key=key))
         tx, ty = cell.cfg.tray_center
         hx, hy = cell.cfg.tray_half
         self._tray_lo = jnp.array([tx - hx + 0.03, ty - hy + 0.03])
@@ -856,7 +869,7 @@ class PickPlaceWorld:
         """Whether the arm's flange reaches the grasp pose, pointing down, ``gripper_length``
         above the pads (jg.ik, tolerances 0.1 mm / 1 mrad)."""
         T = scene_lib.look_down_pose(xy, z_pad + self.cfg.gripper_length_m, yaw)
-        r = self._ik(jnp.asarray(T, self._flange.dtype), jax.random.key(0))
+        r = _ik_flange(self._flange, jnp.asarray(T, self._flange.dtype), jax.random.key(0))
         return bool(r.success)
 
     # --- acting ------------------------------------------------------------------------------
