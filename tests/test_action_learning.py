@@ -471,6 +471,92 @@ def test_balanced_grasp_of_drawn_shapes():
     assert PP.balanced_grasp(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) is None
 
 
+def test_turned_balanced_grasps_of_drawn_shapes():
+    """Across two crossed bars every turned grasp goes through the crossing (the centroid) and
+    its width is the chord there: for a bar of half width h at angle a to the jaws' normal the
+    line through the centre leaves it at h / cos(a), so turned grasps get wider; turns whose
+    chord exceeds ``max_width_m`` are left out. For two handles in a V (the balanced grasp slides
+    off the centroid) no turned grasp is given. Bad arguments are named."""
+    from jaxgrasp.sim import pick_place as PP
+
+    def drawn(boxes, size=240):
+        mask = np.zeros((size, size), np.uint8)
+        for centre, wh, ang in boxes:
+            cv2.fillConvexPoly(mask, np.round(cv2.boxPoints((centre, wh, ang))).astype(np.int32), 1)
+        return mask.astype(bool)
+
+    bar = drawn([((120.0, 120.0), (200.0, 20.0), 0.0)])  # half width 10 px along y
+    out = PP.balanced_grasps(bar, (120.0, 120.0), np.pi / 2, 0.001, 0.006, turn_rad=0.3, turns=2)
+    assert [round(t, 6) for _, t in out] == [0.0, 0.3, 0.3, 0.6, 0.6]
+    for (p1, p2, w), t in out:
+        assert np.linalg.norm(0.5 * (p1 + p2) - 120.0) <= 1.5  # through the centroid
+        # a balanced grasp's width is the outermost pad contacts': the chord through the centre
+        # plus what the pad band (6 px either side) adds along a slanted edge
+        chord = 2 * 10.5 / np.cos(t) + 2 * 6 * np.tan(t)
+        assert abs(w / 0.001 - chord) <= 3.0, (t, w, chord)
+    narrow = PP.balanced_grasps(
+        bar, (120.0, 120.0), np.pi / 2, 0.001, 0.006, turn_rad=0.3, turns=2, max_width_m=0.03
+    )
+    assert [round(t, 6) for _, t in narrow] == [0.0, 0.3, 0.3]
+    vee = drawn([((120.0, 135.0), (100.0, 12.0), -7.0), ((120.0, 105.0), (100.0, 12.0), 7.0)])
+    ys, xs = np.nonzero(vee)
+    out = PP.balanced_grasps(
+        vee, (xs.mean(), ys.mean()), np.pi / 2, 0.001, 0.012, turn_rad=0.3, turns=2
+    )
+    assert len(out) == 1 and out[0][1] == 0.0
+    assert PP.balanced_grasps(np.zeros((10, 10), bool), (5.0, 5.0), 0.0, 0.001, 0.006) == []
+    with pytest.raises(ValueError, match="turns"):
+        PP.balanced_grasps(bar, (120.0, 120.0), 0.0, 0.001, 0.006, turns=-1)
+    with pytest.raises(ValueError, match="turn_rad"):
+        PP.balanced_grasps(bar, (120.0, 120.0), 0.0, 0.001, 0.006, turn_rad=np.nan)
+
+
+def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
+    """The oracle is MuJoCo: scissors alone in the tray, grasped through their crossing with the
+    jaws turned 30 deg from the minor axis (as ``balanced_grasps`` plans from their drawn top
+    view), are held and carried into the bin; pliers grasped through their centroid turned the
+    same way swing out, which is why ``balanced_grasps`` turns only shapes balanced about their
+    centroid."""
+    from jaxgrasp.sim import pick_place as PP
+
+    cell = clutter.ClutterCell()
+    g = cell.gripper
+    res = 0.0005
+    held = {}
+    for name in ("scissors", "pliers"):
+        mask = _top_view_mask(clutter.CLASSES[name], res)
+        ys, xs = np.nonzero(mask)
+        c = np.array([xs.mean(), ys.mean()])
+        turned = PP.balanced_grasps(mask, c, np.pi / 2, res, g.pad_half[0], turn_rad=0.52, turns=1)
+        assert len(turned) == (3 if name == "scissors" else 1)
+        p1, p2, w = PP.balanced_grasp(mask, c, np.pi / 2 + 0.52, res, g.pad_half[0])
+        off = (0.5 * (p1 + p2) - 128) * res  # the grasp centre in the object frame [m]
+        i = cell.class_index(name)
+        for yaw in (0.4, -2.0):
+            cell.place({name: (0.38, 0.0, yaw)})
+            x0, y0 = cell.object_pose(i)[:2]
+            rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+            x, y = np.array([x0, y0]) + rot @ off
+            gy = yaw + 0.52  # the gripper's y axis (its closing) at the turned direction
+            f_open = max(0.0, 0.5 * (g.max_opening - (w + 0.024)))
+            f_sq = 0.5 * g.max_opening + 0.02
+            seg = clutter.Segment
+            bx, by = cell.cfg.bin_center
+            cell.execute(
+                (x, y, 0.16, gy, f_open),
+                [
+                    seg((x, y, 0.023, gy, f_open), 0.5),
+                    seg((x, y, 0.023, gy, f_sq), 0.4),
+                    seg((x, y, 0.18, gy, f_sq), 0.8),
+                    seg((bx, by, 0.18, gy, f_sq), 1.3),
+                    seg((bx, by, 0.1, gy, 0.0), 0.3),
+                ],
+            )
+            held[name, yaw] = cell.in_bin(i)
+    cell.close()
+    assert held == {(n, y): n == "scissors" for n in ("scissors", "pliers") for y in (0.4, -2.0)}
+
+
 def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:
     """A class's footprint seen from above at yaw 0 (the object frame's x to image +u, y to
     +v, its origin at the image centre), res_m [m/px]: boxes and lying capsules as rectangles."""
@@ -659,6 +745,11 @@ def test_chained_pushes_keep_their_order():
     chain = pick_place._chain(pick_place._chain(a, b), c)
     assert [chain["label"], chain["then"]["label"], chain["then"]["then"]["label"]] == list("abc")
     assert "then" not in a  # the pushes themselves are not changed
+    assert pick_place._chain(a, None) == a
+    # less the pushes of one neighbour (a lift takes it away): the others keep their order
+    rest = pick_place._without(pick_place._chain(chain, {"label": "b", "k": 2}), "b")
+    assert rest == {"label": "a", "then": {"label": "c"}}
+    assert pick_place._without(a, "a") is None and pick_place._without(None, "a") is None
 
 
 def _lay_across(cell, other: str, along_m: float, blade: float) -> None:
@@ -712,6 +803,43 @@ def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip()
     world.target = s
     plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
     assert plan.push is None or ("z_pad" not in plan.push and "then" not in plan.push)
+    cell.close()
+
+
+@needs_egl
+def test_a_neighbour_resting_on_the_target_is_lifted_off_and_set_aside_with_pin_removal():
+    """The oracle is MuJoCo: with ``pin_removal`` the beam laid across a blade of the scissors
+    (as above) is picked up and set down on the table outside the tray view instead of
+    pushed: nothing rests on the scissors afterwards (ground truth contacts), the beam lies
+    at ``aside_xy`` and is no longer detected in the tray view, the arm reaches that place,
+    and the grasp holds."""
+    from jaxgrasp.sim import pick_place
+
+    cfg = pick_place.WorldConfig(pin_removal=True)
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell(), cfg)
+    cell = world.cell
+    fixes = frozenset({"slip", "orientation"})
+    yaw, blade = 0.4, 0.4 + 0.26
+    s, b = cell.class_index("scissors"), cell.class_index("beam")
+    world.new_episode(np.random.default_rng(0), 2)
+    cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
+    _lay_across(cell, "beam", 0.03, blade)
+    assert cell.resting_on(s) == ["beam"]
+    world.target = s
+    plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+    pick = plan.push  # the lift first, and no kNN push of the beam it takes away
+    assert pick["remove"] and pick["label"] == "beam" and "then" not in pick
+    world.push(plan)
+    assert world._set_aside_count == 1
+    assert cell.resting_on(s) == []
+    aside = world.aside_xy(0)
+    assert np.linalg.norm(cell.object_pose(b)[:2] - aside) < 0.04
+    assert world._reachable(aside, 0.08, 0.0)
+    q_tray, _ = world._tray_q
+    seen = {d.label for d in world.detector.detect(cell.render(q_tray, rgb_only=True).rgb)}
+    assert "beam" not in seen and "scissors" in seen
+    plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
+    assert world.grasp(plan).verified
     cell.close()
 
 

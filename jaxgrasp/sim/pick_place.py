@@ -75,6 +75,14 @@ class WorldConfig:
     pin_push_gap_m: float = 0.004  # the rear pad's start behind its near edge
     pin_push_clearance_m: float = 0.004  # the pad's bottom above the target's top
     pin_push_rounds: int = 3  # pin pushes per cycle at most, each after a new look
+    # with pin_removal, a neighbour seen resting on the target is picked up and set down on the
+    # table pin_aside_m beyond the tray's -y wall (out of the tray view) instead of pushed
+    pin_removal: bool = False
+    pin_aside_m: float = 0.22
+    # after a slip, the balanced grasp of a shape balanced about its centroid is also tried
+    # turned by +-k balanced_turn_rad, k = 1 .. balanced_turns (``balanced_grasps``; 0: off)
+    balanced_turns: int = 3
+    balanced_turn_rad: float = 0.26
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
@@ -136,12 +144,23 @@ def _antipodal_scorer(mu: float, gripper_width_m: float, pad_length_m: float, to
 _ik_flange = jax.jit(lambda chain, T, key: jg.ik(chain, T, key=key))
 
 
-def _chain(first: dict | None, then: dict) -> dict:
+def _chain(first: dict | None, then: dict | None) -> dict | None:
     """Push ``then`` after the chain of pushes ``first`` (None: none) (each may hold the next
     under "then")."""
-    if first is None:
-        return then
+    if first is None or then is None:
+        return then if first is None else first
     return {**first, "then": _chain(first.get("then"), then)}
+
+
+def _without(chain: dict | None, label: str) -> dict | None:
+    """The chain of pushes less those that move the neighbour ``label``."""
+    if chain is None:
+        return None
+    rest = _without(chain.get("then"), label)
+    if chain["label"] == label:
+        return rest
+    head = {k: v for k, v in chain.items() if k != "then"}
+    return head if rest is None else {**head, "then": rest}
 
 
 def _check_mask_scale(mask, m_per_px) -> np.ndarray:
@@ -224,6 +243,52 @@ def balanced_grasp(
     _, s, lo, hi = best
     c = np.asarray(centroid, float) + s * v
     return c + (lo - 0.5) * u, c + (hi + 0.5) * u, float((hi - lo + 1) * m_per_px)
+
+
+def balanced_grasps(
+    mask: np.ndarray,
+    centroid,
+    close_dir: float,
+    m_per_px: float,
+    pad_half_length_m: float,
+    *,
+    turn_rad: float = 0.0,
+    turns: int = 0,
+    max_width_m: float = np.inf,
+):
+    """``balanced_grasp`` closing along ``close_dir`` [rad, image] and, for a shape balanced
+    about its centroid, the same grasp turned by +-k ``turn_rad``, k = 1 .. ``turns``.
+
+    Balanced about its centroid: the first grasp's centre lies within half a pad's half length
+    of the centroid (a cross, a bar, a ring: any line through the centroid balances it; not a V
+    such as pliers, whose balanced grasp slides towards the narrow end and, turned, balances
+    nothing: in physics, pliers alone held only at close_dir, scissors at 0, 15, 30 and 45 deg
+    and a wrench at 0-60 deg, ``tests/test_action_learning.py``). Turned grasps whose centre
+    leaves that bound or whose width exceeds ``max_width_m`` are left out (the first is kept
+    whatever its width). Returns [((p1, p2
+    [px], width [m]), turn [rad]), ...], the unturned grasp first, then by turn; [] if there is
+    no mask across the centroid."""
+    if not (isinstance(turns, (int, np.integer)) and turns >= 0):
+        raise ValueError(f"turns must be an integer >= 0, got {turns!r}")
+    if not (np.isfinite(turn_rad) and turn_rad >= 0):
+        raise ValueError(f"turn_rad must be finite and >= 0, got {turn_rad}")
+    first = balanced_grasp(mask, centroid, close_dir, m_per_px, pad_half_length_m)
+    if first is None:
+        return []
+    out = [(first, 0.0)]
+    bound_px = 0.5 * pad_half_length_m / m_per_px
+    c = np.asarray(centroid, float)
+    if np.linalg.norm(0.5 * (first[0] + first[1]) - c) > bound_px:
+        return out
+    for k in range(1, turns + 1):
+        for sign in (1.0, -1.0):
+            turned = close_dir + sign * k * turn_rad
+            g = balanced_grasp(mask, c, turned, m_per_px, pad_half_length_m)
+            if g is None or g[2] > max_width_m:
+                continue
+            if np.linalg.norm(0.5 * (g[0] + g[1]) - c) <= bound_px:
+                out.append((g, k * turn_rad))
+    return out
 
 
 def rim_grasps(
@@ -332,6 +397,7 @@ class PickPlaceWorld:
         self.last_xy: np.ndarray | None = None
         self._failed: list = []
         self._pin_pushes = 0  # pin pushes since the last grasp (logged with its outcome)
+        self._set_aside_count = 0
         g = cell.gripper
         self._stroke = 0.5 * g.max_opening
         self._grasp_fn = _antipodal_scorer(
@@ -353,6 +419,7 @@ class PickPlaceWorld:
         self.last_xy = None
         self._failed = []  # (xy, closing direction yaw) of this episode's failed grasps
         self._pin_pushes = 0
+        self._set_aside_count = 0  # neighbours set aside this episode
         return self.target_label
 
     def target_in_bin(self) -> bool:
@@ -508,13 +575,22 @@ class PickPlaceWorld:
                 # after a slip: also the grasp across the minor axis whose contacts balance
                 # the centroid (no torque about the jaws; for a cross or a ring the grasp
                 # through the centroid, for pliers one nearer their narrow end)
+                # (and, for a shape balanced about its centroid, the same grasp turned, so
+                # that one whose pads miss the neighbours may come before an unbalanced one)
                 centroid = np.array(mom.centroid)
-                across = balanced_grasp(
-                    det.mask, centroid, mom.theta + np.pi / 2, m_per_px, gr.pad_half[0]
+                balanced = balanced_grasps(
+                    det.mask,
+                    centroid,
+                    mom.theta + np.pi / 2,
+                    m_per_px,
+                    gr.pad_half[0],
+                    turn_rad=cfg.balanced_turn_rad,
+                    turns=cfg.balanced_turns,
+                    max_width_m=gr.max_opening - cfg.grasp_clearance_m,
                 )
-                if across is not None:
+                for across, turn in reversed(balanced):
                     cands.insert(0, across)
-                    tiers.insert(0, 1)
+                    tiers.insert(0, 1 + 0.1 * turn)  # the least turned first
                     quality.insert(0, contact_quality(det.mask, across[0], across[1]))
             # world xy of each candidate's centre, to skip grasps that failed this episode
             c_xy = [
@@ -618,8 +694,17 @@ class PickPlaceWorld:
         if "slip" in corrections and others and face is not None:
             # after a slip: a neighbour resting on the target holds it down while the jaws
             # lift it (it swings out of the pads): push that one off first, above the target
-            pin = self._pin_push(det, others, depth, T_bc, z_top, np.array(mom.centroid))
-            if pin is not None:
+            pin = None
+            if cfg.pin_removal:
+                pin = self._pin_lift(det, others, depth, T_bc, z_top, q_l)
+            if pin is None:
+                pin = self._pin_push(det, others, depth, T_bc, z_top, np.array(mom.centroid))
+            if pin is not None and pin.get("remove"):
+                # the lift first (the view it is planned on goes stale with any push), then
+                # the other pushes, less those of the neighbour it takes away
+                pin_seen = pin["label"]
+                push = _chain(pin, _without(push, pin["label"]))
+            elif pin is not None:
                 pin_seen = pin["label"]
                 push = _chain(push, pin)  # after the kNN and palm pushes
         ind["reachability"] = float(
@@ -649,23 +734,20 @@ class PickPlaceWorld:
             },
         )
 
-    def _pin_push(self, det, others, depth, T_bc, z_top: float, centroid_uv):
-        """The push that slides a neighbour resting on the target off it, or None.
+    def _pinning_neighbour(self, det, others, depth, T_bc, z_top: float):
+        """The neighbour seen resting on the target and the border it shares with the
+        target's mask (bool image), or None.
 
         A neighbour rests on the target if its mask touches the target's (at least
         ``pin_contact_px`` pixels of it within 2 px of the target's mask) and its top face
         (stereo ``depth`` [m], 10th percentile over its valid pixels, the camera looking down)
         stands higher than its class's height by more than half the target's top height
-        ``z_top`` [m] (and ``pin_excess_min_m``): it lies on something, and it touches the
-        target. Of those, the one with the longest shared border is pushed ``pin_push_m``
-        along the line from the target's ``centroid_uv`` [px] through that border, away from
-        the target (for a bar lying across a scissors' blade: along the blade, off its end),
-        the rear pad starting ``pin_push_gap_m`` behind the neighbour's near edge with its
-        bottom ``pin_push_clearance_m`` above the target's top (the tray-level push would
-        catch the target). Returns a push dict (start, end [m, world xy], z_pad [m], label)."""
+        ``z_top`` [m] (and ``pin_excess_min_m``), and by at most twice it: it lies on
+        something, and it touches the target. Of those, the one with the longest shared
+        border."""
         import cv2
 
-        cfg, cam, gr = self.cfg, self.cam, self.cell.gripper
+        cfg = self.cfg
         h_cam = float(T_bc[2, 3])
         near_target = cv2.dilate(det.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
         best = None
@@ -682,6 +764,21 @@ class PickPlaceWorld:
                 continue  # on the tray, or on something taller than the target
             if best is None or border.sum() > best[1].sum():
                 best = (d, border)
+        return best
+
+    def _pin_push(self, det, others, depth, T_bc, z_top: float, centroid_uv):
+        """The push that slides the neighbour resting on the target (``_pinning_neighbour``)
+        off it, or None.
+
+        It is pushed ``pin_push_m`` along the line from the target's ``centroid_uv`` [px]
+        through their shared border, away from the target (for a bar lying across a scissors'
+        blade: along the blade, off its end), the rear pad starting ``pin_push_gap_m`` behind
+        the neighbour's near edge with its bottom ``pin_push_clearance_m`` above the target's
+        top (the tray-level push would catch the target). Returns a push dict (start, end [m,
+        world xy], z_pad [m], label)."""
+        cfg, cam, gr = self.cfg, self.cam, self.cell.gripper
+        h_cam = float(T_bc[2, 3])
+        best = self._pinning_neighbour(det, others, depth, T_bc, z_top)
         if best is None:
             return None
         d, border = best
@@ -710,6 +807,98 @@ class PickPlaceWorld:
             "z_pad": z_top + cfg.pin_push_clearance_m + gr.pad_half[2],
             "label": d.label,
         }
+
+    def _pin_lift(self, det, others, depth, T_bc, z_top: float, q_l):
+        """The pick that lifts the neighbour resting on the target (``_pinning_neighbour``)
+        off it and sets it down beside the tray (``_set_aside``), or None (no pin, no
+        antipodal grasp of it, or none the arm reaches).
+
+        In the trays a pin push often leaves the target pinned (the pushed neighbour also lies
+        on others, or a second one rests on the target); a neighbour lifted away is gone. Its
+        grasp is chosen as the target's is after a slip (rim, balanced and antipodal grasps of
+        its mask; the first whose pads land neither on another object, the target included,
+        nor on itself, by tier and distance to its centroid), at the median stereo depth of its
+        top face, the pads' centre ``grasp_depth_slip_m`` below its top (10th percentile of the
+        depth; the pads' bottom no lower than 3 mm above the tray). Returns a pick dict
+        (remove: True, xy [m], yaw [rad], z_pad [m], opening [m], label)."""
+        best = self._pinning_neighbour(det, others, depth, T_bc, z_top)
+        if best is None:
+            return None
+        d = best[0]
+        cfg, cam, cell, gr = self.cfg, self.cam, self.cell, self.cell.gripper
+        z = depth[d.mask]
+        z = z[np.isfinite(z)]
+        z_face, top = float(np.median(z)), float(T_bc[2, 3]) - float(np.percentile(z, 10))
+        m_per_px = z_face / cam.fx
+        contour = P.largest_contour(d.mask.astype(np.uint8) * 255)
+        pts, pmask = jg.grasp.pad_contours([contour.astype(np.float32)], n_points=512)
+        g = self._grasp_fn(jnp.asarray(pts), jnp.asarray(pmask), m_per_px)
+        # the candidates and their order are the slip correction's (those that hold the
+        # classes in isolation): rim grasps, the balanced grasp across the minor axis, the
+        # contour's antipodal grasps, the free one nearest the centroid first
+        mom = P.shape_moments(d.mask.astype(np.uint8) * 255)
+        centroid = np.array(mom.centroid)
+        rims = rim_grasps(
+            d.mask,
+            m_per_px,
+            pad_area_m2=4 * gr.pad_half[0] * gr.pad_half[1],
+            max_width_m=gr.max_opening - cfg.grasp_clearance_m,
+        )
+        balanced = balanced_grasps(
+            d.mask,
+            centroid,
+            mom.theta + np.pi / 2,
+            m_per_px,
+            gr.pad_half[0],
+            turn_rad=cfg.balanced_turn_rad,
+            turns=cfg.balanced_turns,
+            max_width_m=gr.max_opening - cfg.grasp_clearance_m,
+        )
+        cands = [
+            (np.asarray(g.p1[0, k]) / m_per_px, np.asarray(g.p2[0, k]) / m_per_px,
+             float(g.width[0, k]))
+            for k in range(g.score.shape[1]) if bool(g.valid[0, k])
+        ]  # fmt: skip
+        tiers = [1 + 0.1 * turn for _, turn in balanced] + [2] * len(cands) + [0] * len(rims)
+        cands = [b for b, _ in balanced] + cands + rims
+        if not cands:
+            return None
+
+        def to_base(uv):
+            return P.camera_to_base(
+                cam.backproject(uv, np.array(z_face)), cell.chain, q_l, cell.T_flange_cam
+            )
+
+        blocked = np.zeros_like(d.mask)
+        for o in [det, *others]:
+            if o is not d:
+                blocked |= o.mask
+        c_xy = [to_base(0.5 * (a + b))[:2] for a, b, _ in cands]
+        pick = self._free_candidate(cands, m_per_px, blocked, d.mask, c_xy, T_bc, centroid, tiers)
+        if pick is None:
+            return None
+        _, c_px, close_dir, width, _ = pick
+        xy = to_base(c_px)[:2]
+        yaw = _yaw_of_image_dir(T_bc[:3, :3], close_dir) - np.pi / 2
+        yaw = float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+        z_pad = max(top - cfg.grasp_depth_slip_m, gr.pad_half[2] + 0.003)
+        if not self._reachable(xy, z_pad, yaw):
+            return None
+        return {
+            "remove": True,
+            "xy": xy,
+            "yaw": yaw,
+            "z_pad": z_pad,
+            "opening": min(width + cfg.grasp_clearance_m, gr.max_opening),
+            "label": d.label,
+        }
+
+    def aside_xy(self, k: int) -> np.ndarray:
+        """Where the k-th neighbour lifted off the target this episode is set down [m, world
+        xy]: on the table ``pin_aside_m`` beyond the tray's -y wall, three places 70 mm apart
+        along x (the bin is beyond the +y side)."""
+        (tx, ty), (_, hy) = self.cell.cfg.tray_center, self.cell.cfg.tray_half
+        return np.array([tx + 0.07 * (k % 3 - 1), ty - hy - self.cfg.pin_aside_m])
 
     def _free_candidate(
         self,
@@ -900,7 +1089,10 @@ class PickPlaceWorld:
         """One finger pushes: the open gripper, its closing axis along the push, lowers its
         rear pad into the gap beside the obstacle on the target's side (``plan_push``'s start)
         and slides the obstacle away from the target; the front pad travels ahead of it. The
-        closed jaw would be two pads thick, too thick for the gaps of a cluttered tray."""
+        closed jaw would be two pads thick, too thick for the gaps of a cluttered tray. A pick
+        (``_pin_lift``) is run by ``_set_aside``."""
+        if push.get("remove"):
+            return self._set_aside(push)
         cfg, g = self.cfg, self.cell.gripper
         start, end = np.asarray(push["start"]), np.asarray(push["end"])
         u = end - start
@@ -916,6 +1108,26 @@ class PickPlaceWorld:
                 clutter.Segment((sx, sy, z, yaw, 0.0), 0.5),
                 clutter.Segment((ex, ey, z, yaw, 0.0), 0.8),
                 clutter.Segment((ex, ey, cfg.approach_z_m, yaw, 0.0), 0.4),
+            ],
+        )
+
+    def _set_aside(self, pick: dict) -> None:
+        """Grasp a neighbour (``_pin_lift``'s pick), lift it and set it down at ``aside_xy``."""
+        cfg, g = self.cfg, self.cell.gripper
+        (x, y), yaw, zp = pick["xy"], pick["yaw"], pick["z_pad"]
+        f_open = max(0.0, 0.5 * (g.max_opening - pick["opening"]))
+        f_sq = self._stroke + 0.02
+        ax, ay = self.aside_xy(self._set_aside_count)
+        self._set_aside_count += 1
+        self.cell.execute(
+            (x, y, cfg.approach_z_m, yaw, f_open),
+            [
+                clutter.Segment((x, y, zp, yaw, f_open), 0.5),
+                clutter.Segment((x, y, zp, yaw, f_sq), 0.4),
+                clutter.Segment((x, y, cfg.lift_z_m, yaw, f_sq), 0.8),  # slowly, as after a slip
+                clutter.Segment((ax, ay, cfg.lift_z_m, yaw, f_sq), 1.3),
+                clutter.Segment((ax, ay, 0.08, yaw, f_sq), 0.3),
+                clutter.Segment((ax, ay, 0.08, yaw, 0.0), 0.3),
             ],
         )
 
