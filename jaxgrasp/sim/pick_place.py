@@ -80,8 +80,9 @@ class WorldConfig:
     pin_removal: bool = False
     pin_aside_m: float = 0.22
     # after a slip, the balanced grasp of a shape balanced about its centroid is also tried
-    # turned by +-k balanced_turn_rad, k = 1 .. balanced_turns (``balanced_grasps``; 0: off)
-    balanced_turns: int = 3
+    # turned by +-k balanced_turn_rad, k = 1 .. balanced_turns (``balanced_grasps``; 0: off,
+    # the default: with 3, scissors gained and wrenches lost, no net gain; README)
+    balanced_turns: int = 0
     balanced_turn_rad: float = 0.26
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
