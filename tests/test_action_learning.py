@@ -537,22 +537,8 @@ def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
             x0, y0 = cell.object_pose(i)[:2]
             rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
             x, y = np.array([x0, y0]) + rot @ off
-            gy = yaw + 0.52  # the gripper's y axis (its closing) at the turned direction
-            f_open = max(0.0, 0.5 * (g.max_opening - (w + 0.024)))
-            f_sq = 0.5 * g.max_opening + 0.02
-            seg = clutter.Segment
-            bx, by = cell.cfg.bin_center
-            cell.execute(
-                (x, y, 0.16, gy, f_open),
-                [
-                    seg((x, y, 0.023, gy, f_open), 0.5),
-                    seg((x, y, 0.023, gy, f_sq), 0.4),
-                    seg((x, y, 0.18, gy, f_sq), 0.8),
-                    seg((bx, by, 0.18, gy, f_sq), 1.3),
-                    seg((bx, by, 0.1, gy, 0.0), 0.3),
-                ],
-            )
-            held[name, yaw] = cell.in_bin(i)
+            # the gripper's y axis (its closing) at the turned direction
+            held[name, yaw] = _grasp_and_carry(cell, i, x, y, yaw + 0.52, w)
     cell.close()
     assert held == {(n, y): n == "scissors" for n in ("scissors", "pliers") for y in (0.4, -2.0)}
 
@@ -572,6 +558,28 @@ def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:
     return mask.astype(bool)
 
 
+def _grasp_and_carry(cell, i: int, x: float, y: float, yaw: float, width_m: float) -> bool:
+    """Grasp at (x, y) [m] with the gripper's closing axis at world ``yaw`` [rad], the jaws open
+    24 mm wider than ``width_m``, the pads' centre 23 mm up; lift, carry to the bin, release.
+    Returns whether object i lies in the bin."""
+    g = cell.gripper
+    f_open = max(0.0, 0.5 * (g.max_opening - (width_m + 0.024)))
+    f_sq = 0.5 * g.max_opening + 0.02
+    seg = clutter.Segment
+    bx, by = cell.cfg.bin_center
+    cell.execute(
+        (x, y, 0.16, yaw, f_open),
+        [
+            seg((x, y, 0.023, yaw, f_open), 0.5),
+            seg((x, y, 0.023, yaw, f_sq), 0.4),
+            seg((x, y, 0.18, yaw, f_sq), 0.8),
+            seg((bx, by, 0.18, yaw, f_sq), 1.3),
+            seg((bx, by, 0.1, yaw, 0.0), 0.3),
+        ],
+    )
+    return cell.in_bin(i)
+
+
 def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics():
     """The oracle is MuJoCo: pliers alone in the tray, grasped across their handles from their
     drawn top view, at the mask's centroid (the pads touch the handles only at the V's wide end:
@@ -587,7 +595,6 @@ def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics()
     p1, p2, w = PP.balanced_grasp(mask, c, np.pi / 2, res, cell.gripper.pad_half[0])
     shift_m = (0.5 * (p1 + p2) - c)[0] * res  # along the handles, towards the narrow end
     assert 0.008 < shift_m < 0.016
-    g = cell.gripper
     i = cell.class_index("pliers")
     held = {}
     for yaw in (0.4, -2.0):
@@ -598,21 +605,8 @@ def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics()
             cell.place({"pliers": (0.38, 0.0, yaw)})
             x0, y0 = cell.object_pose(i)[:2]
             x, y = x0 + s * np.cos(yaw), y0 + s * np.sin(yaw)
-            f_open = 0.5 * (g.max_opening - (w + 0.024))
-            f_sq = 0.5 * g.max_opening + 0.02
-            seg = clutter.Segment
-            bx, by = cell.cfg.bin_center
-            cell.execute(
-                (x, y, 0.16, yaw, f_open),  # the gripper's y axis (its closing) across the V
-                [
-                    seg((x, y, 0.023, yaw, f_open), 0.5),
-                    seg((x, y, 0.023, yaw, f_sq), 0.4),
-                    seg((x, y, 0.18, yaw, f_sq), 0.8),
-                    seg((bx, by, 0.18, yaw, f_sq), 1.3),
-                    seg((bx, by, 0.1, yaw, 0.0), 0.3),
-                ],
-            )
-            held[name, yaw] = cell.in_bin(i)
+            # the gripper's y axis (its closing) across the V
+            held[name, yaw] = _grasp_and_carry(cell, i, x, y, yaw, w)
     cell.close()
     assert held == {(n, y): n == "balanced" for n in ("centroid", "balanced") for y in (0.4, -2.0)}
 

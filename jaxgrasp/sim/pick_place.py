@@ -579,16 +579,7 @@ class PickPlaceWorld:
                 # (and, for a shape balanced about its centroid, the same grasp turned, so
                 # that one whose pads miss the neighbours may come before an unbalanced one)
                 centroid = np.array(mom.centroid)
-                balanced = balanced_grasps(
-                    det.mask,
-                    centroid,
-                    mom.theta + np.pi / 2,
-                    m_per_px,
-                    gr.pad_half[0],
-                    turn_rad=cfg.balanced_turn_rad,
-                    turns=cfg.balanced_turns,
-                    max_width_m=gr.max_opening - cfg.grasp_clearance_m,
-                )
+                balanced = self._balanced(det.mask, mom, m_per_px)
                 for across, turn in reversed(balanced):
                     cands.insert(0, across)
                     tiers.insert(0, 1 + 0.1 * turn)  # the least turned first
@@ -735,6 +726,21 @@ class PickPlaceWorld:
             },
         )
 
+    def _balanced(self, mask: np.ndarray, mom, m_per_px: float) -> list:
+        """``balanced_grasps`` of ``mask`` across its minor axis (``mom``: its shape moments),
+        turned as the settings say, no wider than the opening allows with clearance."""
+        cfg, gr = self.cfg, self.cell.gripper
+        return balanced_grasps(
+            mask,
+            np.array(mom.centroid),
+            mom.theta + np.pi / 2,
+            m_per_px,
+            gr.pad_half[0],
+            turn_rad=cfg.balanced_turn_rad,
+            turns=cfg.balanced_turns,
+            max_width_m=gr.max_opening - cfg.grasp_clearance_m,
+        )
+
     def _pinning_neighbour(self, det, others, depth, T_bc, z_top: float):
         """The neighbour seen resting on the target and the border it shares with the
         target's mask (bool image), or None.
@@ -845,16 +851,7 @@ class PickPlaceWorld:
             pad_area_m2=4 * gr.pad_half[0] * gr.pad_half[1],
             max_width_m=gr.max_opening - cfg.grasp_clearance_m,
         )
-        balanced = balanced_grasps(
-            d.mask,
-            centroid,
-            mom.theta + np.pi / 2,
-            m_per_px,
-            gr.pad_half[0],
-            turn_rad=cfg.balanced_turn_rad,
-            turns=cfg.balanced_turns,
-            max_width_m=gr.max_opening - cfg.grasp_clearance_m,
-        )
+        balanced = self._balanced(d.mask, mom, m_per_px)
         cands = [
             (np.asarray(g.p1[0, k]) / m_per_px, np.asarray(g.p2[0, k]) / m_per_px,
              float(g.width[0, k]))
