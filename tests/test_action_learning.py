@@ -509,6 +509,8 @@ def test_turned_balanced_grasps_of_drawn_shapes():
         PP.balanced_grasps(bar, (120.0, 120.0), 0.0, 0.001, 0.006, turns=-1)
     with pytest.raises(ValueError, match="turn_rad"):
         PP.balanced_grasps(bar, (120.0, 120.0), 0.0, 0.001, 0.006, turn_rad=np.nan)
+    with pytest.raises(ValueError, match="max_width_m"):
+        PP.balanced_grasps(bar, (120.0, 120.0), 0.0, 0.001, 0.006, max_width_m=np.nan)
 
 
 def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
@@ -757,6 +759,19 @@ def _lay_across(cell, other: str, along_m: float, blade: float) -> None:
     cell.step(0.5)
 
 
+def _beam_on_blade(world, yaw: float, blade: float) -> None:
+    """A new two-object episode: the scissors at (0.38, 0) with yaw ``yaw`` [rad], the target,
+    and a beam laid across their blade at angle ``blade`` 30 mm from the crossing, resting on
+    it."""
+    cell = world.cell
+    world.new_episode(np.random.default_rng(0), 2)
+    cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
+    _lay_across(cell, "beam", 0.03, blade)
+    s = cell.class_index("scissors")
+    assert cell.resting_on(s) == ["beam"]
+    world.target = s
+
+
 @needs_egl
 def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip():
     """The oracle is MuJoCo: a beam laid across one blade of the scissors, 30 mm from their
@@ -774,11 +789,7 @@ def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip()
     s = cell.class_index("scissors")
     held = {}
     for push in (False, True):
-        world.new_episode(np.random.default_rng(0), 2)
-        cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
-        _lay_across(cell, "beam", 0.03, blade)
-        assert cell.resting_on(s) == ["beam"]
-        world.target = s
+        _beam_on_blade(world, yaw, blade)
         plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
         pu = plan.push
         pu = pu if pu is None or "z_pad" in pu else pu.get("then")  # after any kNN push
@@ -815,11 +826,7 @@ def test_a_neighbour_resting_on_the_target_is_lifted_off_and_set_aside_with_pin_
     fixes = frozenset({"slip", "orientation"})
     yaw, blade = 0.4, 0.4 + 0.26
     s, b = cell.class_index("scissors"), cell.class_index("beam")
-    world.new_episode(np.random.default_rng(0), 2)
-    cell.place({"scissors": (0.38, 0.0, yaw), "beam": (0.58, 0.1, 0.0)}, settle_s=0.05)
-    _lay_across(cell, "beam", 0.03, blade)
-    assert cell.resting_on(s) == ["beam"]
-    world.target = s
+    _beam_on_blade(world, yaw, blade)
     plan = world.plan(fixes, frozenset({"slip"}), close_view=False)
     pick = plan.push  # the lift first, and no kNN push of the beam it takes away
     assert pick["remove"] and pick["label"] == "beam" and "then" not in pick

@@ -273,6 +273,8 @@ def balanced_grasps(
         raise ValueError(f"turns must be an integer >= 0, got {turns!r}")
     if not (np.isfinite(turn_rad) and turn_rad >= 0):
         raise ValueError(f"turn_rad must be finite and >= 0, got {turn_rad}")
+    if not max_width_m > 0:  # NaN fails too (inf: no bound)
+        raise ValueError(f"max_width_m must be > 0, got {max_width_m}")
     first = balanced_grasp(mask, centroid, close_dir, m_per_px, pad_half_length_m)
     if first is None:
         return []
