@@ -95,6 +95,34 @@ def test_plan_push_geometry():
 
 
 # --- beta ----------------------------------------------------------------------------------------
+def test_stereo_consistency_of_boxes_cut_by_the_image_border():
+    from jaxgrasp.sim.pick_place import stereo_consistency
+
+    wh, s = (640, 480), 12.0
+    # boxes inside the image: their centres, the left one moved d to the left (closed form)
+    c = stereo_consistency((313, 158, 147, 240), (150, 161, 140, 241), 159.0, wh, s)
+    assert c == pytest.approx(np.exp(-np.hypot(150 + 70 - (313 + 73.5 - 159), 3.5) / s))
+    # a long bar seen close runs out of the right image: its left box moved d = 221 px and cut
+    # at x = 0 agrees with it exactly (its centre is 28 px off: exp(-28 / 12) ~ 0.1)
+    left, d = (165, 187, 383, 120), 221.0
+    right = (0, 187, 165 + 383 - 221, 120)
+    assert stereo_consistency(left, right, d, wh, s) == pytest.approx(1.0)
+    # ... and disagrees by what its uncut end is off
+    right_off = (0, 187, 165 + 383 - 221 - 6, 120)
+    assert stereo_consistency(left, right_off, d, wh, s) == pytest.approx(np.exp(-6 / s))
+    # ... by its centre if the border is not looked at (paper A's boxes)
+    c = stereo_consistency(left, right, d, None, s)
+    assert c == pytest.approx(np.exp(-(163.5 - (165 + 191.5 - d)) / s))
+    # a box cut at both ends of x (longer than the image) leaves y alone to compare
+    assert stereo_consistency((0, 100, 640, 50), (0, 104, 640, 50), d, wh, s) == pytest.approx(
+        np.exp(-4 / s)
+    )
+    for bad in (dict(disparity_px=np.nan), dict(scale_px=0.0)):
+        args = dict(disparity_px=d, scale_px=s) | bad
+        with pytest.raises(ValueError, match="disparity_px|scale_px"):
+            stereo_consistency(left, right, image_wh=wh, **args)
+
+
 def test_beta_arithmetic():
     w = al.weight_vector()
     assert w.sum() == pytest.approx(100.0)
@@ -543,6 +571,40 @@ def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
             held[name, yaw] = _grasp_and_carry(cell, i, x, y, yaw + 0.52, w)
     cell.close()
     assert held == {(n, y): n == "scissors" for n in ("scissors", "pliers") for y in (0.4, -2.0)}
+
+
+@needs_egl
+def test_balanced_grasps_are_not_turned_for_a_target_a_taller_neighbour_may_hide():
+    """The oracle is MuJoCo's layout: with ``balanced_turns_unhidden``, a wrench (8 mm thick)
+    with an upright attractor (60 mm tall) standing against its bar may be partly hidden by it:
+    the slip correction's balanced grasp is not turned. With the pliers (10 mm thick, within
+    pin_excess_min_m of the wrench's top) lying along its bar, or without the setting, it is."""
+    from jaxgrasp.sim import pick_place
+
+    cfg = pick_place.WorldConfig(balanced_turns=3, balanced_turns_unhidden=True)
+    world = pick_place.PickPlaceWorld(clutter.ClutterCell(), cfg)
+    cell = world.cell
+    turned, hiding = [], []
+    balanced, hider = world._balanced, world._hiding_neighbour
+    world._balanced = lambda *a, turn=True: turned.append(turn) or balanced(*a, turn=turn)
+    world._hiding_neighbour = lambda *a: hiding.append(hider(*a)) or hiding[-1]
+    # the pliers turned 0.12 rad: their +y handle runs along x, its edge 14.9 mm off their origin
+    layouts = {
+        "attractor": {"wrench": (0.38, 0.0, 0.0), "attractor": (0.37, 0.0275, 0.0)},
+        "pliers": {"wrench": (0.38, 0.0, 0.0), "pliers": (0.37, -0.0244, 0.12)},
+    }
+    for name, poses in layouts.items():
+        world.new_episode(np.random.default_rng(0), 2)
+        cell.place(poses)
+        world.target = cell.class_index("wrench")
+        world.plan(frozenset({"slip", "orientation"}), frozenset({"slip"}), close_view=False)
+        assert (hiding[-1] is None) == (name == "pliers"), name
+        assert turned[-1] == (name == "pliers"), name
+    world.cfg = dataclasses.replace(cfg, balanced_turns_unhidden=False)
+    n = len(hiding)
+    world.plan(frozenset({"slip", "orientation"}), frozenset({"slip"}), close_view=False)
+    assert len(hiding) == n and turned[-1]
+    cell.close()
 
 
 def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:

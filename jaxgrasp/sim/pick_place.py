@@ -59,6 +59,9 @@ class WorldConfig:
     approach_z_m: float = 0.16
     lift_z_m: float = 0.18
     consistency_px: float = 12.0  # stereo consistency scale of the localisation indicator
+    # compare a box cut by the image border by its uncut edges (``stereo_consistency``), not by
+    # its centre (off by default: the committed runs scored centres; README)
+    consistency_cut_edges: bool = False
     round_eccentricity: float = 0.6  # below: orientation does not matter
     gripper_length_m: float = 0.14  # flange to the pads' centre
     grasp_candidates: int = 16  # antipodal candidates checked for free finger placements
@@ -84,6 +87,10 @@ class WorldConfig:
     # the default: with 3, scissors gained and wrenches lost, no net gain; README)
     balanced_turns: int = 0
     balanced_turn_rad: float = 0.26
+    # ... and only if no neighbour touching the target's mask stands higher than its top (by
+    # pin_excess_min_m): one that may hide part of it leaves the mask's centroid off the centre
+    # of mass (``_hiding_neighbour``)
+    balanced_turns_unhidden: bool = False
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
@@ -108,6 +115,38 @@ class WorldConfig:
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
     v = R_base_cam @ np.array([np.cos(theta_img), np.sin(theta_img), 0.0])
     return float(np.arctan2(v[1], v[0]))
+
+
+def stereo_consistency(
+    bbox_left, bbox_right, disparity_px: float, image_wh: tuple[int, int] | None, scale_px: float
+) -> float:
+    """How well a target's box in the right image of paper A's stereo-like pair agrees with its
+    box in the left image moved ``disparity_px`` (d = f b / Z) to the left: exp(-e / scale_px) in
+    (0, 1], e [px] the distance between the two boxes' centres.
+
+    On an axis where either box is cut by the image border (a long object seen from the close
+    view runs out of the right image), its centre is not the object's: e is taken there between
+    the box edges that both images show, and the axis adds nothing if each end is cut in one of
+    them. ``bbox_*``: (x, y, w, h) [px]; ``image_wh``: (W, H) [px], or None: centres alone
+    (paper A's boxes, whatever the border does)."""
+    if not (np.isfinite(disparity_px) and scale_px > 0):
+        raise ValueError(
+            f"need a finite disparity_px and scale_px > 0, got {disparity_px}, {scale_px}"
+        )
+    err = []
+    for axis, shift in ((0, disparity_px), (1, 0.0)):
+        lo_l, lo_r = bbox_left[axis], bbox_right[axis]
+        hi_l, hi_r = lo_l + bbox_left[axis + 2], lo_r + bbox_right[axis + 2]
+        # (a box touching the border may be cut by it)
+        cut_lo = image_wh is not None and (lo_l <= 0 or lo_r <= 0)
+        cut_hi = image_wh is not None and (hi_l >= image_wh[axis] or hi_r >= image_wh[axis])
+        if not (cut_lo or cut_hi):
+            err.append(0.5 * (lo_r + hi_r) - (0.5 * (lo_l + hi_l) - shift))
+        elif not cut_lo:
+            err.append(lo_r - (lo_l - shift))
+        elif not cut_hi:
+            err.append(hi_r - (hi_l - shift))
+    return float(np.exp(-np.linalg.norm(err) / scale_px)) if err else 1.0
 
 
 def _snap(theta: float) -> float:
@@ -525,10 +564,13 @@ class PickPlaceWorld:
         # stereo consistency: the target in the right image sits d = f b / Z to the left
         d_r = per["right_by_label"].get(det.label)
         if d_r is not None:
-            disp = cam.fx * cfg.baseline_m / z_face
-            (xl, yl), (xr, yr) = det.bbox_centre, d_r.bbox_centre
-            ind["localisation_consistency"] = float(
-                np.exp(-np.hypot(xr - (xl - disp), yr - yl) / cfg.consistency_px)
+            wh = (per["left"].shape[1], per["left"].shape[0])
+            ind["localisation_consistency"] = stereo_consistency(
+                det.bbox,
+                d_r.bbox,
+                cam.fx * cfg.baseline_m / z_face,
+                wh if cfg.consistency_cut_edges else None,
+                cfg.consistency_px,
             )
         # orientation: ellipse axis (eq. 17), snapped to its class, or the antipodal grasp
         mom = P.shape_moments(det.mask.astype(np.uint8) * 255)
@@ -581,7 +623,11 @@ class PickPlaceWorld:
                 # (and, for a shape balanced about its centroid, the same grasp turned, so
                 # that one whose pads miss the neighbours may come before an unbalanced one)
                 centroid = np.array(mom.centroid)
-                balanced = self._balanced(det.mask, mom, m_per_px)
+                hidden = cfg.balanced_turns_unhidden and (
+                    depth is None
+                    or self._hiding_neighbour(det, others_dets, depth, T_bc, z_top) is not None
+                )
+                balanced = self._balanced(det.mask, mom, m_per_px, turn=not hidden)
                 for across, turn in reversed(balanced):
                     cands.insert(0, across)
                     tiers.insert(0, 1 + 0.1 * turn)  # the least turned first
@@ -728,9 +774,10 @@ class PickPlaceWorld:
             },
         )
 
-    def _balanced(self, mask: np.ndarray, mom, m_per_px: float) -> list:
+    def _balanced(self, mask: np.ndarray, mom, m_per_px: float, *, turn: bool = True) -> list:
         """``balanced_grasps`` of ``mask`` across its minor axis (``mom``: its shape moments),
-        turned as the settings say, no wider than the opening allows with clearance."""
+        turned as the settings say (not at all if not ``turn``), no wider than the opening
+        allows with clearance."""
         cfg, gr = self.cfg, self.cell.gripper
         return balanced_grasps(
             mask,
@@ -739,9 +786,31 @@ class PickPlaceWorld:
             m_per_px,
             gr.pad_half[0],
             turn_rad=cfg.balanced_turn_rad,
-            turns=cfg.balanced_turns,
+            turns=cfg.balanced_turns if turn else 0,
             max_width_m=gr.max_opening - cfg.grasp_clearance_m,
         )
+
+    def _hiding_neighbour(self, det, others, depth, T_bc, z_top: float):
+        """A neighbour that may hide part of the target, or None: its mask touches the
+        target's (``pin_contact_px`` pixels within 2 px of it) and its top (stereo ``depth``
+        [m], 10th percentile over its valid pixels) stands higher than the target's top
+        ``z_top`` [m, base frame] by more than ``pin_excess_min_m``. Lying on it, or standing
+        beside it in a view from above, it covers target pixels, and the centroid of the mask
+        seen is then not the target's centre of mass."""
+        import cv2
+
+        cfg = self.cfg
+        h_cam = float(T_bc[2, 3])
+        near_target = cv2.dilate(det.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        for d in others:
+            if int((near_target & d.mask).sum()) < cfg.pin_contact_px:
+                continue
+            z = depth[d.mask]
+            z = z[np.isfinite(z)]
+            if z.size >= cfg.pin_contact_px:
+                if h_cam - float(np.percentile(z, 10)) > z_top + cfg.pin_excess_min_m:
+                    return d
+        return None
 
     def _pinning_neighbour(self, det, others, depth, T_bc, z_top: float):
         """The neighbour seen resting on the target and the border it shares with the
