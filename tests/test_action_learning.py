@@ -574,37 +574,51 @@ def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
 
 
 @needs_egl
-def test_balanced_grasps_are_not_turned_for_a_target_a_taller_neighbour_may_hide():
-    """The oracle is MuJoCo's layout: with ``balanced_turns_unhidden``, a wrench (8 mm thick)
-    with an upright attractor (60 mm tall) standing against its bar may be partly hidden by it:
-    the slip correction's balanced grasp is not turned. With the pliers (10 mm thick, within
-    pin_excess_min_m of the wrench's top) lying along its bar, or without the setting, it is."""
+def test_balanced_grasps_are_not_turned_for_a_partly_hidden_target():
+    """The oracle is MuJoCo's layout: with ``balanced_turns_min_seen``, a wrench alone in the
+    tray (its mask covers its footprint) gets the slip correction's balanced grasp turned; with
+    a sponge laid across its bar, covering 60 mm of it, it does not (the mask's centroid is off
+    the wrench's centre of mass), unless the setting is 0."""
     from jaxgrasp.sim import pick_place
 
-    cfg = pick_place.WorldConfig(balanced_turns=3, balanced_turns_unhidden=True)
+    cfg = pick_place.WorldConfig(balanced_turns=3, balanced_turns_min_seen=0.8)
     world = pick_place.PickPlaceWorld(clutter.ClutterCell(), cfg)
     cell = world.cell
-    turned, hiding = [], []
-    balanced, hider = world._balanced, world._hiding_neighbour
+    turned = []
+    balanced = world._balanced
     world._balanced = lambda *a, turn=True: turned.append(turn) or balanced(*a, turn=turn)
-    world._hiding_neighbour = lambda *a: hiding.append(hider(*a)) or hiding[-1]
-    # the pliers turned 0.12 rad: their +y handle runs along x, its edge 14.9 mm off their origin
-    layouts = {
-        "attractor": {"wrench": (0.38, 0.0, 0.0), "attractor": (0.37, 0.0275, 0.0)},
-        "pliers": {"wrench": (0.38, 0.0, 0.0), "pliers": (0.37, -0.0244, 0.12)},
-    }
-    for name, poses in layouts.items():
+    fixes, failed = frozenset({"slip", "orientation"}), frozenset({"slip"})
+    for hidden in (False, True):
         world.new_episode(np.random.default_rng(0), 2)
-        cell.place(poses)
+        cell.place({"wrench": (0.38, 0.0, 0.0), "sponge": (0.58, 0.1, 0.0)}, settle_s=0.05)
+        if hidden:
+            _lay_across(cell, "sponge", -0.03, 0.0)
+            assert "sponge" in cell.resting_on(cell.class_index("wrench"))
         world.target = cell.class_index("wrench")
-        world.plan(frozenset({"slip", "orientation"}), frozenset({"slip"}), close_view=False)
-        assert (hiding[-1] is None) == (name == "pliers"), name
-        assert turned[-1] == (name == "pliers"), name
-    world.cfg = dataclasses.replace(cfg, balanced_turns_unhidden=False)
-    n = len(hiding)
-    world.plan(frozenset({"slip", "orientation"}), frozenset({"slip"}), close_view=False)
-    assert len(hiding) == n and turned[-1]
+        world.plan(fixes, failed, close_view=False)
+        assert turned[-1] == (not hidden), hidden
+    world.cfg = dataclasses.replace(cfg, balanced_turns_min_seen=0.0)
+    world.plan(fixes, failed, close_view=False)
+    assert turned[-1]
     cell.close()
+
+
+def test_footprint_areas_of_the_classes():
+    # closed forms: a disc, boxes, two crossed blades (their overlap a rhombus), a capsule pair
+    res = 0.0005
+    cl = clutter.CLASSES
+    assert cl["attractor"].footprint_area_m2 == pytest.approx(np.pi * 0.018**2, rel=0.03)
+    assert cl["beam"].footprint_area_m2 == pytest.approx(0.12 * 0.024, rel=0.05)
+    assert cl["sponge"].footprint_area_m2 == pytest.approx(0.09 * 0.06, rel=0.03)
+    blades = 2 * 0.11 * 0.01 - 0.01 * 0.01 / np.sin(0.52)
+    assert cl["scissors"].footprint_area_m2 == pytest.approx(blades, rel=0.05)
+    m = cl["screwdriver"].footprint_mask(res)
+    ys, xs = np.nonzero(m)  # round ends: from the handle's -0.035 - 0.035 - 0.013 m to the
+    # shaft's 0.05 + 0.045 + 0.004 m along x, 26 mm across the handle
+    assert (xs.max() - xs.min() + 1) * res == pytest.approx(0.182, abs=2 * res)
+    assert (ys.max() - ys.min() + 1) * res == pytest.approx(0.026, abs=2 * res)
+    with pytest.raises(ValueError, match="res_m"):
+        cl["beam"].footprint_mask(0.0)
 
 
 def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import colorsys
 import dataclasses
+import functools
 
 import mujoco
 import numpy as np
@@ -72,6 +73,39 @@ class ObjectClass:
     def rgba(self) -> tuple:
         r, g, b = colorsys.hsv_to_rgb(self.hue_deg / 360.0, 0.9, 0.85)
         return (r, g, b, 1.0)
+
+    def footprint_mask(self, res_m: float = 0.0005, size: int = 512) -> np.ndarray:
+        """(size, size) bool: the class seen from straight above at yaw 0, resting as it does
+        (the object frame's x to image +u, y to +v, its origin at the image centre), res_m
+        [m/px]. Boxes as turned rectangles, capsules and cylinders laid along x (pitch pi/2)
+        as rectangles (capsules with round ends), upright ones as discs."""
+        import cv2
+
+        if not (res_m > 0 and size > 0):
+            raise ValueError(f"res_m and size must be > 0, got {res_m}, {size}")
+        mask = np.zeros((size, size), np.uint8)
+        for p in self.parts:
+            c = np.array([size / 2 + p.pos[0] / res_m, size / 2 + p.pos[1] / res_m])
+            if p.shape != "box" and abs(p.pitch) < 1e-6:  # upright: its disc
+                cv2.circle(
+                    mask, tuple(np.round(c).astype(int)), int(round(p.size[0] / res_m)), 1, -1
+                )
+                continue
+            hx, hy = (p.size[0], p.size[1]) if p.shape == "box" else (p.size[1], p.size[0])
+            box = cv2.boxPoints((tuple(c), (2 * hx / res_m, 2 * hy / res_m), np.rad2deg(p.yaw)))
+            cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
+            if p.shape == "capsule":  # the round ends
+                u = np.array([np.cos(p.yaw), np.sin(p.yaw)]) * hx / res_m
+                for end in (c + u, c - u):
+                    cv2.circle(
+                        mask, tuple(np.round(end).astype(int)), int(round(hy / res_m)), 1, -1
+                    )
+        return mask.astype(bool)
+
+    @functools.cached_property
+    def footprint_area_m2(self) -> float:
+        """The area [m^2] the class covers seen from straight above (``footprint_mask``)."""
+        return float(self.footprint_mask().sum()) * 0.0005**2
 
 
 def _ring_parts(radius: float, tube: float, n: int = 12) -> tuple:

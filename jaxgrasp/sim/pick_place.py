@@ -87,10 +87,10 @@ class WorldConfig:
     # the default: with 3, scissors gained and wrenches lost, no net gain; README)
     balanced_turns: int = 0
     balanced_turn_rad: float = 0.26
-    # ... and only if no neighbour touching the target's mask stands higher than its top (by
-    # pin_excess_min_m): one that may hide part of it leaves the mask's centroid off the centre
-    # of mass (``_hiding_neighbour``)
-    balanced_turns_unhidden: bool = False
+    # ... and only if the target's mask covers at least this share of its class's footprint
+    # (``clutter.ObjectClass.footprint_area_m2``; 0: no check): a partly hidden target's mask
+    # has its centroid off the centre of mass
+    balanced_turns_min_seen: float = 0.0
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
     blocked_descent_m: float = 0.01
@@ -623,11 +623,11 @@ class PickPlaceWorld:
                 # (and, for a shape balanced about its centroid, the same grasp turned, so
                 # that one whose pads miss the neighbours may come before an unbalanced one)
                 centroid = np.array(mom.centroid)
-                hidden = cfg.balanced_turns_unhidden and (
-                    depth is None
-                    or self._hiding_neighbour(det, others_dets, depth, T_bc, z_top) is not None
+                cls = clutter.CLASSES.get(det.label)  # (another detector's label: no check)
+                seen = det.area_px * m_per_px**2 / cls.footprint_area_m2 if cls else np.inf
+                balanced = self._balanced(
+                    det.mask, mom, m_per_px, turn=seen >= cfg.balanced_turns_min_seen
                 )
-                balanced = self._balanced(det.mask, mom, m_per_px, turn=not hidden)
                 for across, turn in reversed(balanced):
                     cands.insert(0, across)
                     tiers.insert(0, 1 + 0.1 * turn)  # the least turned first
@@ -789,28 +789,6 @@ class PickPlaceWorld:
             turns=cfg.balanced_turns if turn else 0,
             max_width_m=gr.max_opening - cfg.grasp_clearance_m,
         )
-
-    def _hiding_neighbour(self, det, others, depth, T_bc, z_top: float):
-        """A neighbour that may hide part of the target, or None: its mask touches the
-        target's (``pin_contact_px`` pixels within 2 px of it) and its top (stereo ``depth``
-        [m], 10th percentile over its valid pixels) stands higher than the target's top
-        ``z_top`` [m, base frame] by more than ``pin_excess_min_m``. Lying on it, or standing
-        beside it in a view from above, it covers target pixels, and the centroid of the mask
-        seen is then not the target's centre of mass."""
-        import cv2
-
-        cfg = self.cfg
-        h_cam = float(T_bc[2, 3])
-        near_target = cv2.dilate(det.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        for d in others:
-            if int((near_target & d.mask).sum()) < cfg.pin_contact_px:
-                continue
-            z = depth[d.mask]
-            z = z[np.isfinite(z)]
-            if z.size >= cfg.pin_contact_px:
-                if h_cam - float(np.percentile(z, 10)) > z_top + cfg.pin_excess_min_m:
-                    return d
-        return None
 
     def _pinning_neighbour(self, det, others, depth, T_bc, z_top: float):
         """The neighbour seen resting on the target and the border it shares with the
