@@ -117,24 +117,33 @@ def test_reproduce_list_and_bad_config(tmp_path, capsys):
     assert "unknown key 'train.epoch'" in capsys.readouterr().err
 
 
-def test_reproduce_ik_mlp_tiny_run(tmp_path):
-    """End to end: results.json rows, report.md and PNGs (a tiny real training run)."""
-    out = tmp_path / "run"
-    argv = _tiny_reproduce_args(out, "--set", "train.epochs=2", "--set", "seeds=[0, 1]")
-    assert cli.main(argv) == 0
+def _check_ik_mlp_results(out, seeds: list) -> None:
     result = json.loads((out / "results.json").read_text())
     assert {"metric", "unit", "paper", "ours"} <= set(result["rows"][0])
-    assert result["seeds"] == [0, 1] and result["setting"].startswith("simulated")
+    assert result["seeds"] == seeds and result["setting"].startswith("simulated")
     assert all(isinstance(r["ours"], float) for r in result["rows"])
     assert (out / "report.md").read_text().startswith("# Paper D")
     for fig in result["figures"]:
         assert (out / fig).read_bytes()[:4] == b"\x89PNG"
 
 
-def test_reproduce_resumes_only_the_same_setting(tmp_path):
+@pytest.mark.slow  # (the default run's end to end is the resume test below, without refinement)
+def test_reproduce_ik_mlp_tiny_run(tmp_path):
+    """End to end with refinement and two seeds: results.json rows, report.md and PNGs (a tiny
+    real training run)."""
     out = tmp_path / "run"
-    # no refinement (not what this test is about; it is run by the test above)
+    argv = _tiny_reproduce_args(out, "--set", "train.epochs=2", "--set", "seeds=[0, 1]")
+    assert cli.main(argv) == 0
+    _check_ik_mlp_results(out, [0, 1])
+
+
+def test_reproduce_resumes_only_the_same_setting(tmp_path):
+    """End to end (results.json rows, report.md and PNGs of a tiny real training run); a run of
+    another setting starts afresh. (Refinement: ``test_ik_mlp.test_target_pose_and_refine``
+    and the slow test above.)"""
+    out = tmp_path / "run"
     base = _tiny_reproduce_args(out, "--set", "seeds=[0]", "--set", "refine_steps=[]")
     assert cli.main(base + ["--set", "train.epochs=2"]) == 0
+    _check_ik_mlp_results(out, [0])
     assert cli.main(base + ["--set", "train.epochs=3"]) == 0  # another setting: a fresh run
     assert len(list((out / "checkpoints").iterdir())) == 2
