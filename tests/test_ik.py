@@ -30,13 +30,14 @@ def test_reaches_random_targets(name):
 
 def test_unreachable_and_nonfinite_targets_fail_cleanly():
     c = jg.robots.load("edo")
-    T = np.tile(np.eye(4, dtype=np.float32), (4, 1, 1))
+    # (N_TARGETS of them, as above: the same shapes reuse the solver compiled there)
+    T = np.tile(np.asarray(jg.fk(c, jnp.full(6, 0.2))), (N_TARGETS, 1, 1))  # reachable
+    T[0] = np.eye(4)
     T[0, :3, 3] = [3.0, 0.0, 0.0]  # 3 m away: out of reach
     T[1, 0, 3] = np.nan
     T[2, 0, 0] = np.inf
-    T[3] = np.asarray(jg.fk(c, jnp.full(6, 0.2)))  # reachable control
     res = jg.ik(c, T, key=jax.random.key(1))
-    np.testing.assert_array_equal(res.success, [False, False, False, True])
+    np.testing.assert_array_equal(res.success, [False] * 3 + [True] * (N_TARGETS - 3))
     assert np.all(np.isfinite(np.asarray(res.q)))
     # the unreachable target ends at the closest reachable point: about 3 m - reach away
     assert 1.5 < float(res.pos_err[0]) < 2.5
@@ -44,7 +45,7 @@ def test_unreachable_and_nonfinite_targets_fail_cleanly():
 
 def test_deterministic_for_a_key():
     c = jg.robots.load("prbt6")
-    T = jg.fk(c, random_q(c, 32, seed=22))
+    T = jg.fk(c, random_q(c, N_TARGETS, seed=22))  # (shapes as above: no new compile)
     a, b = jg.ik(c, T, key=jax.random.key(5)), jg.ik(c, T, key=jax.random.key(5))
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.iterations, b.iterations)
