@@ -13,7 +13,7 @@ pliers                  two 100 x 12 x 10 mm handles in a narrow V
 ring                    twelve capsules (tube r 6 mm) on a 28 mm circle, lying flat
 scissors                two 110 x 10 x 8 mm blades crossed at 30 deg
 sponge                  box 90 x 60 x 36 mm, 20 g
-screwdriver             capsule handle r 13 mm + capsule shaft r 4 mm, 190 mm in all
+screwdriver             capsule handle r 13 mm + capsule shaft r 4 mm, 182 mm in all
 wrench                  flat bar 140 x 18 x 8 mm with a 30 x 32 mm head
 ======================  =====================================================================
 

@@ -88,8 +88,8 @@ class WorldConfig:
     balanced_turns: int = 0
     balanced_turn_rad: float = 0.26
     # ... and only if the target's mask covers at least this share of its class's footprint
-    # (``clutter.ObjectClass.footprint_area_m2``; 0: no check): a partly hidden target's mask
-    # has its centroid off the centre of mass
+    # (``clutter.ObjectClass.footprint_area_m2``; 0, the default: no check): a partly hidden
+    # target's mask has its centroid off the centre of mass (with 0.8, limit 3 0.946: README)
     balanced_turns_min_seen: float = 0.0
     # a descent that stops this far above its commanded height stood on something: a grasp
     # whose jaws then close on nothing failed for an obstacle, not for its position
