@@ -554,7 +554,7 @@ def test_turned_balanced_grasps_hold_scissors_and_not_pliers_in_physics():
     res = 0.0005
     held = {}
     for name in ("scissors", "pliers"):
-        mask = _top_view_mask(clutter.CLASSES[name], res)
+        mask = clutter.CLASSES[name].footprint_mask(res, 256)  # origin at (128, 128)
         ys, xs = np.nonzero(mask)
         c = np.array([xs.mean(), ys.mean()])
         turned = PP.balanced_grasps(mask, c, np.pi / 2, res, g.pad_half[0], turn_rad=0.52, turns=1)
@@ -621,21 +621,6 @@ def test_footprint_areas_of_the_classes():
         cl["beam"].footprint_mask(0.0)
 
 
-def _top_view_mask(cls, res_m: float, size: int = 256) -> np.ndarray:
-    """A class's footprint seen from above at yaw 0 (the object frame's x to image +u, y to
-    +v, its origin at the image centre), res_m [m/px]: boxes and lying capsules as rectangles."""
-    mask = np.zeros((size, size), np.uint8)
-    for p in cls.parts:
-        if p.shape == "box":
-            hx, hy = p.size[0], p.size[1]
-        else:  # a capsule or cylinder laid along x (pitch pi/2)
-            hx, hy = p.size[1] + p.size[0], p.size[0]
-        centre = (size / 2 + p.pos[0] / res_m, size / 2 + p.pos[1] / res_m)
-        box = cv2.boxPoints((centre, (2 * hx / res_m, 2 * hy / res_m), np.rad2deg(p.yaw)))
-        cv2.fillConvexPoly(mask, np.round(box).astype(np.int32), 1)
-    return mask.astype(bool)
-
-
 def _grasp_and_carry(cell, i: int, x: float, y: float, yaw: float, width_m: float) -> bool:
     """Grasp at (x, y) [m] with the gripper's closing axis at world ``yaw`` [rad], the jaws open
     24 mm wider than ``width_m``, the pads' centre 23 mm up; lift, carry to the bin, release.
@@ -667,7 +652,7 @@ def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics()
 
     cell = clutter.ClutterCell()
     res = 0.0005
-    mask = _top_view_mask(clutter.CLASSES["pliers"], res)
+    mask = clutter.CLASSES["pliers"].footprint_mask(res, 256)
     ys, xs = np.nonzero(mask)
     c = np.array([xs.mean(), ys.mean()])
     p1, p2, w = PP.balanced_grasp(mask, c, np.pi / 2, res, cell.gripper.pad_half[0])
