@@ -102,6 +102,12 @@ class WorldConfig:
     palm_clearance_m: float = 0.003
     palm_contact_px: int = 20  # pixels of a neighbour under the palm's footprint that count
     palm_push_beyond_m: float = 0.015  # a palm push leaves the neighbour this far out of reach
+    # with push_off_target, a kNN or palm push whose rear pad would come down on the target
+    # (push_target_contact_px pixels of its mask under the pad at the start) is not made
+    # (``_off_target``; off by default: tried in
+    # ../experiments/results/action_learning_cpu_tries/footprint_fit/)
+    push_off_target: bool = False
+    push_target_contact_px: int = 20
 
     def __post_init__(self):
         # every setting is a length, angle, count, scale or time: finite and >= 0 (a negative
@@ -747,6 +753,8 @@ class PickPlaceWorld:
             elif pin is not None:
                 pin_seen = pin["label"]
                 push = _chain(push, pin)  # after the kNN and palm pushes
+        if cfg.push_off_target and push is not None:
+            push = self._off_target(push, det.mask, T_bc, z_top)
         ind["reachability"] = float(
             self._reachable(p_base[:2], z_pad, yaw) and width < cell.gripper.max_opening - 0.005
         )
@@ -972,35 +980,16 @@ class PickPlaceWorld:
         share of its palm footprint free of them (``_palm_blockers``): the grasp stays the one
         the pads choose (one moved off for the palm's sake slips where the pads chose well),
         and a blocker is pushed out of the way instead."""
-        import cv2
-
-        cfg, gr = self.cfg, self.cell.gripper
         best, best_key = None, None
-        pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
-        pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
         blocked = others | target
         for k, (p1, p2, w_m) in enumerate(cands):
             u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
             yaw_k = _yaw_of_image_dir(T_bc[:3, :3], float(np.arctan2(u[1], u[0])))
-            if any(
-                np.linalg.norm(centres_xy[k] - f_xy) < cfg.retry_exclusion_m
-                and abs((yaw_k - f_yaw + np.pi / 2) % np.pi - np.pi / 2) < cfg.retry_exclusion_rad
-                for f_xy, f_yaw in self._failed
-            ):
+            if self._failed_before(centres_xy[k], yaw_k):
                 continue
-            v = np.array([-u[1], u[0]])
             c = 0.5 * (p1 + p2)
-            half_open = 0.5 * (w_m + cfg.grasp_clearance_m) / m_per_px
             hits, hits_others, n_px = 0, 0, 0
-            for sgn in (-1.0, 1.0):
-                inner = c + sgn * u * half_open
-                outer = inner + sgn * u * pad_t
-                poly = np.array(
-                    [inner + v * pad_l, inner - v * pad_l, outer - v * pad_l, outer + v * pad_l]
-                )
-                m = np.zeros(target.shape, np.uint8)
-                cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
-                m = m.astype(bool)
+            for m in self._pad_masks(p1, p2, w_m, m_per_px, target.shape):
                 hits += int((m & blocked).sum())
                 hits_others += int((m & others).sum())
                 n_px += int(m.sum())
@@ -1017,6 +1006,81 @@ class PickPlaceWorld:
         if palm is not None and best is not None:
             best = (*best, *self._palm_blockers(centres_xy[best[0]], best_yaw, T_bc, *palm))
         return best
+
+    def _failed_before(self, xy, yaw_close: float) -> bool:
+        """Whether a grasp at world ``xy`` [m] closing along world yaw ``yaw_close`` [rad] lies
+        within ``retry_exclusion_m`` and ``retry_exclusion_rad`` of one that failed this
+        episode (reflection: a failed grasp is not repeated)."""
+        cfg = self.cfg
+        return any(
+            np.linalg.norm(np.asarray(xy) - f_xy) < cfg.retry_exclusion_m
+            and abs((yaw_close - f_yaw + np.pi / 2) % np.pi - np.pi / 2) < cfg.retry_exclusion_rad
+            for f_xy, f_yaw in self._failed
+        )
+
+    def _pad_masks(self, p1, p2, w_m: float, m_per_px: float, shape) -> tuple:
+        """The two finger pads' footprints (bool images of ``shape``) for the grasp across
+        ``p1``-``p2`` [px] of an object ``w_m`` [m] wide, at the opening the pads descend with
+        (width plus ``grasp_clearance_m``), ``m_per_px`` [m/px] at the target's top."""
+        import cv2
+
+        gr = self.cell.gripper
+        pad_l = gr.pad_half[0] / m_per_px  # half length of a pad, along the jaw [px]
+        pad_t = gr.pad_half[1] * 2 / m_per_px  # thickness [px]
+        p1, p2 = np.asarray(p1, float), np.asarray(p2, float)
+        u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
+        v = np.array([-u[1], u[0]])
+        c = 0.5 * (p1 + p2)
+        half_open = 0.5 * (w_m + self.cfg.grasp_clearance_m) / m_per_px
+        pads = []
+        for sgn in (-1.0, 1.0):
+            inner = c + sgn * u * half_open
+            outer = inner + sgn * u * pad_t
+            poly = np.array(
+                [inner + v * pad_l, inner - v * pad_l, outer - v * pad_l, outer + v * pad_l]
+            )
+            m = np.zeros(shape, np.uint8)
+            cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
+            pads.append(m.astype(bool))
+        return tuple(pads)
+
+    def _off_target(self, chain: dict, target_mask: np.ndarray, T_bc, z_top: float):
+        """The chain of pushes less the low ones (kNN and palm pushes, the pad near the tray
+        bottom) whose rear pad would come down on the target: at least
+        ``push_target_contact_px`` pixels of ``target_mask`` under the pad's footprint at the
+        push's start, projected at the target's top height ``z_top`` [m]. A position-controlled
+        pad lowered onto an object presses into it and flings it out of the tray (replays:
+        bottles and attractors thrown 0.2-0.5 m, then not seen again)."""
+        import cv2
+
+        if chain is None:
+            return None
+        rest = self._off_target(chain.get("then"), target_mask, T_bc, z_top)
+        head = {k: v for k, v in chain.items() if k != "then"}
+        if rest is not None:
+            head["then"] = rest
+        if "z_pad" in chain or chain.get("remove"):
+            return head  # runs above the target, or a pick
+        gr = self.cell.gripper
+        start, end = np.asarray(chain["start"], float), np.asarray(chain["end"], float)
+        u = end - start
+        if np.linalg.norm(u) < 1e-9:
+            return head
+        u = u / np.linalg.norm(u)
+        v = np.array([-u[1], u[0]])
+        corners = np.array(
+            [
+                [*(start + sa * gr.pad_half[1] * u + sb * gr.pad_half[0] * v), z_top]
+                for sa, sb in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+            ]
+        )
+        R, t = T_bc[:3, :3], T_bc[:3, 3]
+        uv = self.cam.project((corners - t) @ R)  # base -> camera frame: R^T (p - t)
+        foot = np.zeros(target_mask.shape, np.uint8)
+        cv2.fillConvexPoly(foot, np.round(uv).astype(np.int32), 1)
+        if int((foot.astype(bool) & target_mask).sum()) >= self.cfg.push_target_contact_px:
+            return rest
+        return head
 
     def _palm_blockers(self, xy, yaw_close: float, T_bc, others, depth, z_pad: float):
         """The neighbours the palm would come down on, for a grasp at world ``xy`` [m] closing
