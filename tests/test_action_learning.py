@@ -809,59 +809,6 @@ def test_chained_pushes_keep_their_order():
     assert pick_place._without(a, "a") is None and pick_place._without(None, "a") is None
 
 
-_ON_TARGET = {"start": np.array([0.38, 0.0]), "end": np.array([0.38, 0.06]), "label": "a"}
-_OFF_TARGET = {"start": np.array([0.38, 0.03]), "end": np.array([0.38, 0.09]), "label": "b"}
-
-
-def _attractor_layout(world) -> None:
-    """A new two-object episode: the attractor (r 18 mm, 60 mm tall) at (0.38, 0), the target,
-    and a correction pen 90 mm beside it."""
-    world.new_episode(np.random.default_rng(0), 2)
-    world.cell.place({"attractor": (0.38, 0.0, 0.0), "correction_pen": (0.38, 0.09, 0.0)})
-    world.target = world.cell.class_index("attractor")
-
-
-@needs_egl
-def test_a_push_whose_pad_comes_down_on_the_target_is_dropped_with_push_off_target():
-    """``_off_target`` drops from a chain the push whose rear pad starts on the attractor's
-    axis (its mask under the pad's footprint, projected at its top, 60 mm) and keeps the one
-    starting 30 mm off it (the pad, 8 mm thick, covers 26-34 mm off the axis: clear of the
-    18 mm radius), a pin push above the target, and the order of the rest. What the first does
-    in physics: the next test."""
-    from jaxgrasp.sim import pick_place
-
-    world = pick_place.PickPlaceWorld(
-        clutter.ClutterCell(), pick_place.WorldConfig(push_off_target=True)
-    )
-    _attractor_layout(world)
-    per = world.perceive()
-    mask, T_bc = per["target"].mask, per["T_base_cam"]
-    on, off = _ON_TARGET, _OFF_TARGET
-    pin = {**on, "z_pad": 0.09, "label": "c"}
-    assert world._off_target(on, mask, T_bc, 0.06) is None
-    assert world._off_target(off, mask, T_bc, 0.06) == off
-    kept = world._off_target(pick_place._chain(pick_place._chain(on, off), pin), mask, T_bc, 0.06)
-    assert [kept["label"], kept["then"]["label"]] == ["b", "c"] and "then" not in kept["then"]
-    world.cell.close()
-
-
-@needs_egl
-def test_a_push_whose_pad_comes_down_on_the_target_knocks_it_over():
-    """The oracle is MuJoCo, in the layout of the test above: the push whose rear pad starts
-    on the attractor's axis knocks it over (its centre drops from 30 mm to about 18 mm, lying);
-    the one starting 30 mm off leaves it standing."""
-    from jaxgrasp.sim import pick_place
-
-    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
-    for push, knocked_over in ((_ON_TARGET, True), (_OFF_TARGET, False)):
-        _attractor_layout(world)
-        z0 = world.cell.object_pose(world.target)[2]
-        world.push(al.Plan(np.ones(8), push=push))
-        dz = z0 - world.cell.object_pose(world.target)[2]
-        assert (dz > 0.008) == knocked_over, (push["label"], dz)
-    world.cell.close()
-
-
 def _lay_across(cell, other: str, along_m: float, blade: float) -> None:
     """Lay ``other`` across the scissors' blade at angle ``blade`` [rad], ``along_m`` from the
     scissors' origin at (0.38, 0), resting on the blade (8 mm thick), and let it settle."""

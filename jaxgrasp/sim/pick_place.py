@@ -102,12 +102,6 @@ class WorldConfig:
     palm_clearance_m: float = 0.003
     palm_contact_px: int = 20  # pixels of a neighbour under the palm's footprint that count
     palm_push_beyond_m: float = 0.015  # a palm push leaves the neighbour this far out of reach
-    # with push_off_target, a kNN or palm push whose rear pad would come down on the target
-    # (push_target_contact_px pixels of its mask under the pad at the start) is not made
-    # (``_off_target``; off by default: tried in
-    # ../experiments/results/action_learning_cpu_tries/footprint_fit/)
-    push_off_target: bool = False
-    push_target_contact_px: int = 20
 
     def __post_init__(self):
         # every setting is a length, angle, count, scale or time: finite and >= 0 (a negative
@@ -753,8 +747,6 @@ class PickPlaceWorld:
             elif pin is not None:
                 pin_seen = pin["label"]
                 push = _chain(push, pin)  # after the kNN and palm pushes
-        if cfg.push_off_target and push is not None:
-            push = self._off_target(push, det.mask, T_bc, z_top)
         ind["reachability"] = float(
             self._reachable(p_base[:2], z_pad, yaw) and width < cell.gripper.max_opening - 0.005
         )
@@ -1043,44 +1035,6 @@ class PickPlaceWorld:
             cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
             pads.append(m.astype(bool))
         return tuple(pads)
-
-    def _off_target(self, chain: dict, target_mask: np.ndarray, T_bc, z_top: float):
-        """The chain of pushes less the low ones (kNN and palm pushes, the pad near the tray
-        bottom) whose rear pad would come down on the target: at least
-        ``push_target_contact_px`` pixels of ``target_mask`` under the pad's footprint at the
-        push's start, projected at the target's top height ``z_top`` [m]. A position-controlled
-        pad lowered onto an object presses into it and flings it out of the tray (replays:
-        bottles and attractors thrown 0.2-0.5 m, then not seen again)."""
-        import cv2
-
-        if chain is None:
-            return None
-        rest = self._off_target(chain.get("then"), target_mask, T_bc, z_top)
-        head = {k: v for k, v in chain.items() if k != "then"}
-        if rest is not None:
-            head["then"] = rest
-        if "z_pad" in chain or chain.get("remove"):
-            return head  # runs above the target, or a pick
-        gr = self.cell.gripper
-        start, end = np.asarray(chain["start"], float), np.asarray(chain["end"], float)
-        u = end - start
-        if np.linalg.norm(u) < 1e-9:
-            return head
-        u = u / np.linalg.norm(u)
-        v = np.array([-u[1], u[0]])
-        corners = np.array(
-            [
-                [*(start + sa * gr.pad_half[1] * u + sb * gr.pad_half[0] * v), z_top]
-                for sa, sb in ((1, 1), (1, -1), (-1, -1), (-1, 1))
-            ]
-        )
-        R, t = T_bc[:3, :3], T_bc[:3, 3]
-        uv = self.cam.project((corners - t) @ R)  # base -> camera frame: R^T (p - t)
-        foot = np.zeros(target_mask.shape, np.uint8)
-        cv2.fillConvexPoly(foot, np.round(uv).astype(np.int32), 1)
-        if int((foot.astype(bool) & target_mask).sum()) >= self.cfg.push_target_contact_px:
-            return rest
-        return head
 
     def _palm_blockers(self, xy, yaw_close: float, T_bc, others, depth, z_pad: float):
         """The neighbours the palm would come down on, for a grasp at world ``xy`` [m] closing
