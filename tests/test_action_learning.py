@@ -809,35 +809,6 @@ def test_chained_pushes_keep_their_order():
     assert pick_place._without(a, "a") is None and pick_place._without(None, "a") is None
 
 
-@needs_egl
-def test_a_touching_obstacle_is_lifted_away_with_lift_touching_obstacle():
-    """The oracle is MuJoCo: a wrench lying along x 28 mm beside a standing attractor (the
-    target). The kNN push's rear pad starts on the attractor (the wrench's equivalent radius,
-    33 mm, back from its centre): in physics the pad lands on it and throws it out of the tray
-    view. With ``lift_touching_obstacle`` the plan lifts the wrench off instead and sets it
-    down beside the tray: the wrench is gone from the tray view, the attractor still in it."""
-    from jaxgrasp.sim import pick_place
-
-    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
-    cell = world.cell
-    for lift in (False, True):
-        world.cfg = dataclasses.replace(world.cfg, lift_touching_obstacle=lift)
-        world.new_episode(np.random.default_rng(0), 2)
-        cell.place({"attractor": (0.38, 0.0, 0.0), "wrench": (0.38, 0.028, 0.0)})
-        world.target = cell.class_index("attractor")
-        plan = world.plan(frozenset(), frozenset(), close_view=False)
-        pu = plan.push
-        assert pu is not None and pu["label"] == "wrench" and bool(pu.get("remove")) == lift
-        if not lift:
-            per = world.perceive()
-            on = world._rear_pad_px(pu, per["target"].mask, per["T_base_cam"], plan.info["z_top"])
-            assert on >= world.cfg.push_target_contact_px
-        world.push(plan)
-        seen = {d.label for d in world.perceive()["detections"]}
-        assert seen == ({"attractor"} if lift else {"wrench"}), seen
-    cell.close()
-
-
 def _lay_across(cell, other: str, along_m: float, blade: float) -> None:
     """Lay ``other`` across the scissors' blade at angle ``blade`` [rad], ``along_m`` from the
     scissors' origin at (0.38, 0), resting on the blade (8 mm thick), and let it settle."""

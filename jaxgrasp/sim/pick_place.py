@@ -102,12 +102,6 @@ class WorldConfig:
     palm_clearance_m: float = 0.003
     palm_contact_px: int = 20  # pixels of a neighbour under the palm's footprint that count
     palm_push_beyond_m: float = 0.015  # a palm push leaves the neighbour this far out of reach
-    # with lift_touching_obstacle, the neighbour of a kNN push whose rear pad would come down
-    # on the target (push_target_contact_px pixels of its mask under the pad at the start) is
-    # lifted off and set aside (``_set_aside_pick``, as pin_removal does) instead, if it can be
-    # (off by default: tried in ../experiments/results/action_learning_cpu_tries/pads_and_pushes/)
-    lift_touching_obstacle: bool = False
-    push_target_contact_px: int = 20
 
     def __post_init__(self):
         # every setting is a length, angle, count, scale or time: finite and >= 0 (a negative
@@ -724,19 +718,6 @@ class PickPlaceWorld:
                     "end": np.asarray(pu.end),
                     "label": others[w - 1].label,
                 }
-                if (
-                    cfg.lift_touching_obstacle
-                    and depth is not None
-                    and np.isfinite(depth[others[w - 1].mask]).sum() >= cfg.palm_contact_px
-                    and self._rear_pad_px(push, det.mask, T_bc, z_top) >= cfg.push_target_contact_px
-                ):
-                    # the push's rear pad would come down on the target (the neighbour
-                    # touches it, or is long: the start is its equivalent radius back from its
-                    # centre): a pad lowered onto the target knocks it over or throws it out of
-                    # the tray, so the neighbour is lifted away instead, if it can be
-                    lift = self._set_aside_pick(others[w - 1], det, others, depth, T_bc, q_l)
-                    if lift is not None:
-                        push = lift
         else:
             ind["obstacle_clearance"] = 1.0
         palm_seen = None  # the label of the tallest neighbour under the palm
@@ -899,13 +880,7 @@ class PickPlaceWorld:
         best = self._pinning_neighbour(det, others, depth, T_bc, z_top)
         if best is None:
             return None
-        return self._set_aside_pick(best[0], det, others, depth, T_bc, q_l)
-
-    def _set_aside_pick(self, d, det, others, depth, T_bc, q_l):
-        """The pick that lifts neighbour ``d`` (a detection among ``others``) and sets it
-        down beside the tray, chosen as ``_pin_lift`` says (``depth``: the stereo depth [m],
-        finite on part of ``d``'s mask), or None (no antipodal grasp of it, or none the arm
-        reaches)."""
+        d = best[0]
         cfg, cam, cell, gr = self.cfg, self.cam, self.cell, self.cell.gripper
         z = depth[d.mask]
         z = z[np.isfinite(z)]
@@ -1060,31 +1035,6 @@ class PickPlaceWorld:
             cv2.fillConvexPoly(m, np.round(poly).astype(np.int32), 1)
             pads.append(m.astype(bool))
         return tuple(pads)
-
-    def _rear_pad_px(self, push: dict, mask: np.ndarray, T_bc, z_m: float) -> int:
-        """Pixels of ``mask`` under the rear pad of ``push`` (start, end [m, world xy]) where
-        it comes down (``_push_one``: its centre on the start, its thickness along the push),
-        the footprint projected into the left image at height ``z_m`` [m]."""
-        import cv2
-
-        gr = self.cell.gripper
-        start, end = np.asarray(push["start"], float), np.asarray(push["end"], float)
-        u = end - start
-        if np.linalg.norm(u) < 1e-9:
-            return 0
-        u = u / np.linalg.norm(u)
-        v = np.array([-u[1], u[0]])
-        corners = np.array(
-            [
-                [*(start + sa * gr.pad_half[1] * u + sb * gr.pad_half[0] * v), z_m]
-                for sa, sb in ((1, 1), (1, -1), (-1, -1), (-1, 1))
-            ]
-        )
-        R, t = T_bc[:3, :3], T_bc[:3, 3]
-        uv = self.cam.project((corners - t) @ R)  # base -> camera frame: R^T (p - t)
-        foot = np.zeros(mask.shape, np.uint8)
-        cv2.fillConvexPoly(foot, np.round(uv).astype(np.int32), 1)
-        return int((foot.astype(bool) & mask).sum())
 
     def _palm_blockers(self, xy, yaw_close: float, T_bc, others, depth, z_pad: float):
         """The neighbours the palm would come down on, for a grasp at world ``xy`` [m] closing
