@@ -25,7 +25,7 @@ def wilson(k, n, z=1.96):
     return c - h, c + h
 
 
-runs = {3: "base_rerun/episodes_al_limit3.jsonl", 2: "base_rerun/episodes_al_limit2_first191.jsonl"}
+runs = {3: "base_rerun/episodes_al_limit3.jsonl", 2: "base_rerun/episodes_al_limit2.jsonl"}
 others = {
     3: [("committed", "../action_learning_cpu/episodes_al_limit3.jsonl"),
         ("seen08", "turn_classes/episodes_seen08_al_limit3.jsonl")],
