@@ -94,7 +94,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     import importlib
 
     from jaxgrasp import config as config_lib
-    from jaxgrasp.experiments import CONFIG_DIR, REPRODUCTIONS
+    from jaxgrasp.experiments import CONFIG_DIR, REPRODUCTIONS, version_drift
 
     if args.list or args.name is None:
         for name, (_, cfg_file, what) in REPRODUCTIONS.items():
@@ -117,6 +117,9 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out = args.out or f"out/{args.name}{'-quick' if args.quick else ''}"
+    for message in version_drift():
+        # said up front: a run under another MuJoCo looks like a reproduction but has other scenes
+        print(f"warning: {message}", file=sys.stderr)
     result = module.run(cfg, out, progress=not args.no_progress)
     print(f"\n{len(result['rows'])} rows; wrote {out}/results.json, {out}/report.md")
     for r in result["rows"]:

@@ -147,3 +147,24 @@ def test_reproduce_resumes_only_the_same_setting(tmp_path):
     _check_ik_mlp_results(out, [0])
     assert cli.main(base + ["--set", "train.epochs=3"]) == 0  # another setting: a fresh run
     assert len(list((out / "checkpoints").iterdir())) == 2
+
+
+def test_results_versions_match_constraints_and_drift_is_reported():
+    """The pinned simulator versions in the package agree with constraints.txt, and an
+    environment with another MuJoCo is named in a warning (none when it matches)."""
+    from pathlib import Path
+
+    from jaxgrasp.experiments import RESULTS_VERSIONS, version_drift
+
+    pins = {}
+    for line in (Path(__file__).resolve().parents[1] / "constraints.txt").read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if "==" in line:
+            name, version = line.split("==")
+            pins[name.strip()] = version.strip()
+    for pkg, version in RESULTS_VERSIONS.items():
+        assert pins[pkg] == version, pkg
+    assert version_drift(dict(RESULTS_VERSIONS)) == []
+    drift = version_drift({"mujoco": "4.1.0", "mujoco-mjx": "3.17.0"})
+    assert len(drift) == 1 and "mujoco 4.1.0" in drift[0] and "4.0.1" in drift[0]
+    assert len(version_drift({})) == len(RESULTS_VERSIONS)

@@ -8,6 +8,36 @@ from pathlib import Path
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 
+# The simulator versions the committed results under experiments/results/ were produced with (the
+# repository's constraints.txt pins the same; a test checks that they agree). A newer MuJoCo
+# settles the dropped trays differently, so a run under it gives other scenes: its rates can be
+# compared with the committed ones only as samples, never episode for episode.
+RESULTS_VERSIONS = {"mujoco": "4.0.1", "mujoco-mjx": "3.17.0"}
+
+
+def version_drift(installed: dict[str, str] | None = None) -> list[str]:
+    """Messages for each simulator package whose installed version differs from RESULTS_VERSIONS.
+
+    installed: package -> version (default: this environment's, from importlib.metadata).
+    Returns an empty list when the environment matches the committed results."""
+    if installed is None:
+        import importlib.metadata as md
+
+        installed = {}
+        for pkg in RESULTS_VERSIONS:
+            try:
+                installed[pkg] = md.version(pkg)
+            except md.PackageNotFoundError:
+                installed[pkg] = "not installed"
+    return [
+        f"{pkg} {installed.get(pkg, 'not installed')} is installed; the committed results were "
+        f"produced with {want} (pip install -c constraints.txt ...): simulated scenes and "
+        "episode outcomes will differ from the committed logs"
+        for pkg, want in RESULTS_VERSIONS.items()
+        if installed.get(pkg, "not installed") != want
+    ]
+
+
 # name -> (module, default config file, what it reproduces)
 REPRODUCTIONS = {
     "ik-mlp": (
