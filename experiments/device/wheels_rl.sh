@@ -16,8 +16,10 @@ dl() {
 }
 dl optax==0.2.9 orbax-checkpoint==0.12.13 tensorstore==0.1.87 aiofiles humanize \
   prometheus-client protobuf psutil simplejson brax==0.14.2 jaxopt==0.8.5 ml_collections==1.1.0
-# not needed by these runs (the kinematics benchmark's anchors, optional imports)
-rm -f .whl/pytorch_kinematics-* .whl/arm_pytorch_utilities-* .whl/pytorch_seed-* .whl/lxml-* \
+# not needed by these runs (the kinematics benchmark's anchors, optional imports; mujoco_studio,
+# 8.7 MB, is MuJoCo's viewer and Filament renderer: nothing on the device renders, and
+# `import mujoco` and the MJX cell load without it)
+rm -f .whl/mujoco_studio-* .whl/pytorch_kinematics-* .whl/arm_pytorch_utilities-* .whl/pytorch_seed-* .whl/lxml-* \
   .whl/uvloop-* .whl/pillow-* .whl/pyopengl-* .whl/tensorboardx-*
 python3 - <<'PY'
 import glob, zipfile, os
