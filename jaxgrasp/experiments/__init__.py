@@ -18,17 +18,12 @@ RESULTS_VERSIONS = {"mujoco": "4.0.1", "mujoco-mjx": "3.17.0"}
 def version_drift(installed: dict[str, str] | None = None) -> list[str]:
     """Messages for each simulator package whose installed version differs from RESULTS_VERSIONS.
 
-    installed: package -> version (default: this environment's, from importlib.metadata).
+    installed: package -> version (default: this environment's, as results.json records them).
     Returns an empty list when the environment matches the committed results."""
     if installed is None:
-        import importlib.metadata as md
+        from jaxgrasp.bench.kinematics import versions
 
-        installed = {}
-        for pkg in RESULTS_VERSIONS:
-            try:
-                installed[pkg] = md.version(pkg)
-            except md.PackageNotFoundError:
-                installed[pkg] = "not installed"
+        installed = versions()
     return [
         f"{pkg} {installed.get(pkg, 'not installed')} is installed; the committed results were "
         f"produced with {want} (pip install -c constraints.txt ...): simulated scenes and "
