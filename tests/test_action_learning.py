@@ -621,10 +621,12 @@ def test_footprint_areas_of_the_classes():
         cl["beam"].footprint_mask(0.0)
 
 
-def _grasp_and_carry(cell, i: int, x: float, y: float, yaw: float, width_m: float) -> bool:
+def _grasp_and_carry(
+    cell, i: int, x: float, y: float, yaw: float, width_m: float, squeeze_gain: float = 1.0
+) -> bool:
     """Grasp at (x, y) [m] with the gripper's closing axis at world ``yaw`` [rad], the jaws open
-    24 mm wider than ``width_m``, the pads' centre 23 mm up; lift, carry to the bin, release.
-    Returns whether object i lies in the bin."""
+    24 mm wider than ``width_m``, the pads' centre 23 mm up, the fingers' gain scaled by
+    ``squeeze_gain``; lift, carry to the bin, release. Returns whether object i lies in the bin."""
     g = cell.gripper
     f_open = max(0.0, 0.5 * (g.max_opening - (width_m + 0.024)))
     f_sq = 0.5 * g.max_opening + 0.02
@@ -639,8 +641,38 @@ def _grasp_and_carry(cell, i: int, x: float, y: float, yaw: float, width_m: floa
             seg((bx, by, 0.18, yaw, f_sq), 1.3),
             seg((bx, by, 0.1, yaw, 0.0), 0.3),
         ],
+        squeeze_gain=squeeze_gain,
     )
     return cell.in_bin(i)
+
+
+def test_a_harder_squeeze_holds_scissors_grasped_off_their_crossing_in_physics():
+    """Why the slip correction squeezes harder (``WorldConfig.slip_squeeze_gain``): the oracle is
+    MuJoCo, scissors alone in the tray, grasped across their blades 15 mm along the bisector
+    from the crossing (the centre of mass) at two yaws. With the gripper's own gain the blades
+    turn out of the pads in the lift; with twice the gain the pads' friction holds the turning
+    moment and the scissors reach the bin. The gain applies to that trajectory alone."""
+    cell = clutter.ClutterCell()
+    res = 0.0005
+    mask = clutter.CLASSES["scissors"].footprint_mask(res, 256)  # origin at (128, 128)
+    s = 0.015
+    ys = np.nonzero(mask[:, int(round(128 + s / res))])[0]
+    w = (np.ptp(ys) + 1) * res  # the blades' extent across the bisector there
+    i = cell.class_index("scissors")
+    acts = cell._finger_actuators
+    kp0 = cell.model.actuator_gainprm[acts, 0].copy()
+    held = {}
+    for gain in (1.0, 2.0):
+        for yaw in (0.4, -2.0):
+            cell.place({"scissors": (0.38, 0.0, yaw)})
+            x0, y0 = cell.object_pose(i)[:2]
+            x, y = x0 + s * np.cos(yaw), y0 + s * np.sin(yaw)
+            held[gain, yaw] = _grasp_and_carry(cell, i, x, y, yaw, w, squeeze_gain=gain)
+            np.testing.assert_array_equal(cell.model.actuator_gainprm[acts, 0], kp0)
+    with pytest.raises(ValueError, match="squeeze_gain"):
+        cell.execute((0.38, 0.0, 0.16, 0.0, 0.0), [], squeeze_gain=0.0)
+    cell.close()
+    assert held == {(g, y): g == 2.0 for g in (1.0, 2.0) for y in (0.4, -2.0)}
 
 
 def test_balanced_grasp_holds_pliers_where_the_centroid_grasp_slips_in_physics():
@@ -1019,3 +1051,5 @@ def test_world_config_rejects_negative_and_non_finite_settings():
         pick_place.WorldConfig(blocked_descent_m=-0.01)
     with pytest.raises(ValueError, match="mu"):
         pick_place.WorldConfig(mu=float("nan"))
+    with pytest.raises(ValueError, match="slip_squeeze_gain"):
+        pick_place.WorldConfig(slip_squeeze_gain=0.0)

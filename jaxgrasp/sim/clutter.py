@@ -419,6 +419,9 @@ class ClutterCell:
         self._g_dadr = self.model.jnt_dofadr[
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "gx")
         ]
+        self._finger_actuators = np.array(
+            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ("afl", "afr")]
+        )
         self.active: list[int] = []  # object indices in the tray this episode
         self._park_gripper()
 
@@ -580,10 +583,28 @@ class ClutterCell:
         a = self._g_qadr
         return float(self.gripper.max_opening - self.data.qpos[a + 4] - self.data.qpos[a + 5])
 
-    def execute(self, start: tuple, segments: list[Segment]) -> Execution:
+    def execute(
+        self, start: tuple, segments: list[Segment], *, squeeze_gain: float = 1.0
+    ) -> Execution:
         """Put the gripper at ``start`` (x, y, z, yaw, finger), free of contact above the tray,
         run the segments under position control (targets interpolated linearly) and park it.
-        Returns the finger opening and the gripper's height at the end of each segment."""
+        ``squeeze_gain`` scales the fingers' position gain (``Gripper.finger_kp``) for this
+        trajectory alone: the squeeze force on a held object is gain x finger_kp x the fingers'
+        position error. Returns the finger opening and the gripper's height at the end of each
+        segment."""
+        if not (np.isfinite(squeeze_gain) and squeeze_gain > 0):
+            raise ValueError(f"squeeze_gain must be finite and > 0, got {squeeze_gain}")
+        kp = self.gripper.finger_kp * float(squeeze_gain)
+        fingers = self._finger_actuators
+        self.model.actuator_gainprm[fingers, 0] = kp  # position servo: force = kp (ctrl - q)
+        self.model.actuator_biasprm[fingers, 1] = -kp
+        try:
+            return self._execute(start, segments)
+        finally:
+            self.model.actuator_gainprm[fingers, 0] = self.gripper.finger_kp
+            self.model.actuator_biasprm[fingers, 1] = -self.gripper.finger_kp
+
+    def _execute(self, start: tuple, segments: list[Segment]) -> Execution:
         self._set_gripper(start)
         mujoco.mj_forward(self.model, self.data)
         dt = self.model.opt.timestep

@@ -16,8 +16,8 @@ same class in an earlier episode):
 * orientation: the best antipodal grasp of the target's contour (``jg.grasp``; centre and angle)
   instead of the snapped ellipse axis;
 * obstacle: a wider clearance in the kNN test, so that near neighbours are pushed too;
-* slip: grasp lower and move slower, on the antipodal grasp line (a slip is a poor grasp line
-  as often as a weak hold).
+* slip: grasp lower, squeeze harder (``slip_squeeze_gain``) and move slower, on the antipodal
+  grasp line (a slip is a poor grasp line as often as a weak hold).
 
 Units: metres, radians, seconds; the world frame is the arm's base frame.
 """
@@ -55,6 +55,12 @@ class WorldConfig:
     grasp_clearance_m: float = 0.024  # added to the object's width across the jaws
     grasp_depth_m: float = 0.012  # pads' centre below the target's top face
     grasp_depth_slip_m: float = 0.024
+    # after a slip the fingers squeeze this many times harder (their position gain scaled): 2
+    # holds scissors grasped 15 mm off their crossing, where the gripper's own ~8 N squeeze lets
+    # them turn out of the pads; above ~2.5 the soft contacts' penetration lets a thin blade
+    # squirt out of the pads in the carry. 1 (the slip correction keeps the squeeze) until the
+    # reproduction with 2 has run in full (README)
+    slip_squeeze_gain: float = 1.0
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
     lift_z_m: float = 0.18
@@ -110,6 +116,10 @@ class WorldConfig:
             v = getattr(self, f.name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"WorldConfig.{f.name} must be finite and >= 0, got {v}")
+        if self.slip_squeeze_gain <= 0:
+            raise ValueError(
+                f"WorldConfig.slip_squeeze_gain must be > 0, got {self.slip_squeeze_gain}"
+            )
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -759,6 +769,7 @@ class PickPlaceWorld:
             "opening": opening,
             "width": width,
             "slow": "slip" in corrections,
+            "squeeze_gain": cfg.slip_squeeze_gain if "slip" in corrections else 1.0,
         }
         return al.Plan(
             indicators=np.array([ind[k] for k in al.INDICATORS]),
@@ -1218,6 +1229,7 @@ class PickPlaceWorld:
                 clutter.Segment((bx, by, 0.1, yaw, f_sq), 0.3),
                 clutter.Segment((bx, by, 0.1, yaw, 0.0), 0.3),
             ],
+            squeeze_gain=gp.get("squeeze_gain", 1.0),
         )
         o_close, o_lift, o_carry = (float(v) for v in ex.opening_m[1:4])
         # observe: is the target still in the tray view?
