@@ -58,8 +58,8 @@ class WorldConfig:
     # after a slip the fingers squeeze this many times harder (their position gain scaled): 2
     # holds scissors grasped 15 mm off their crossing, where the gripper's own ~8 N squeeze lets
     # them turn out of the pads; above ~2.5 the soft contacts' penetration lets a thin blade
-    # squirt out of the pads in the carry. 1 (the slip correction keeps the squeeze) until the
-    # reproduction with 2 has run in full (README)
+    # squirt out of the pads in the carry. 1 (off, the default): with 2 action learning at
+    # limit 3 gained scissors and lost screwdrivers and attractors, 0.926 against 0.934 (README)
     slip_squeeze_gain: float = 1.0
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
