@@ -1053,3 +1053,15 @@ def test_world_config_rejects_negative_and_non_finite_settings():
         pick_place.WorldConfig(mu=float("nan"))
     with pytest.raises(ValueError, match="slip_squeeze_gain"):
         pick_place.WorldConfig(slip_squeeze_gain=0.0)
+
+
+def test_squeeze_gain_only_after_a_slip_and_for_thin_targets():
+    from jaxgrasp.sim.pick_place import WorldConfig, squeeze_gain
+
+    slip, other = frozenset({"slip", "position"}), frozenset({"position"})
+    every = WorldConfig(slip_squeeze_gain=2.0)
+    assert squeeze_gain(every, slip, 0.05) == 2.0 and squeeze_gain(every, other, 0.008) == 1.0
+    thin = WorldConfig(slip_squeeze_gain=2.0, slip_squeeze_max_top_m=0.015)
+    assert squeeze_gain(thin, slip, 0.008) == 2.0  # scissors lying flat: 8 mm
+    assert squeeze_gain(thin, slip, 0.026) == 1.0  # a screwdriver's handle: 26 mm
+    assert squeeze_gain(WorldConfig(), slip, 0.008) == 1.0  # the default: off

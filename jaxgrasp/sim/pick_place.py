@@ -61,6 +61,10 @@ class WorldConfig:
     # squirt out of the pads in the carry. 1 (off, the default): with 2 action learning at
     # limit 3 gained scissors and lost screwdrivers and attractors, 0.926 against 0.934 (README)
     slip_squeeze_gain: float = 1.0
+    # ... only for a target whose stereo top stands below this height above the tray [m] (0:
+    # every target): a thin one is held by a band a few mm high, where the squeeze is what
+    # resists its turning out of the pads; round and tall ones squeezed harder were pressed out
+    slip_squeeze_max_top_m: float = 0.0
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
     lift_z_m: float = 0.18
@@ -120,6 +124,14 @@ class WorldConfig:
             raise ValueError(
                 f"WorldConfig.slip_squeeze_gain must be > 0, got {self.slip_squeeze_gain}"
             )
+
+
+def squeeze_gain(cfg: WorldConfig, corrections: frozenset, z_top_m: float) -> float:
+    """The fingers' gain factor of a grasp: ``cfg.slip_squeeze_gain`` with the slip correction
+    for a target whose top stands below ``cfg.slip_squeeze_max_top_m`` above the tray (any
+    target if that is 0), else 1."""
+    thin = cfg.slip_squeeze_max_top_m == 0 or z_top_m < cfg.slip_squeeze_max_top_m
+    return cfg.slip_squeeze_gain if "slip" in corrections and thin else 1.0
 
 
 def _yaw_of_image_dir(R_base_cam: np.ndarray, theta_img: float) -> float:
@@ -769,7 +781,7 @@ class PickPlaceWorld:
             "opening": opening,
             "width": width,
             "slow": "slip" in corrections,
-            "squeeze_gain": cfg.slip_squeeze_gain if "slip" in corrections else 1.0,
+            "squeeze_gain": squeeze_gain(cfg, corrections, z_top),
         }
         return al.Plan(
             indicators=np.array([ind[k] for k in al.INDICATORS]),
