@@ -1065,3 +1065,7 @@ def test_squeeze_gain_only_after_a_slip_and_for_thin_targets():
     assert squeeze_gain(thin, slip, 0.008) == 2.0  # scissors lying flat: 8 mm
     assert squeeze_gain(thin, slip, 0.026) == 1.0  # a screwdriver's handle: 26 mm
     assert squeeze_gain(WorldConfig(), slip, 0.008) == 1.0  # the default: off
+    # a class the catalogue knows: its height, not the stereo top (a screwdriver's shaft, 9 mm)
+    assert squeeze_gain(thin, slip, 0.009, "screwdriver") == 1.0  # 26 mm high
+    assert squeeze_gain(thin, slip, 0.036, "scissors") == 2.0  # 8 mm, read on a neighbour
+    assert squeeze_gain(thin, slip, 0.008, "another_detector_label") == 2.0

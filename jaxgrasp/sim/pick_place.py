@@ -61,9 +61,11 @@ class WorldConfig:
     # squirt out of the pads in the carry. 1 (off, the default): with 2 action learning at
     # limit 3 gained scissors and lost screwdrivers and attractors, 0.926 against 0.934 (README)
     slip_squeeze_gain: float = 1.0
-    # ... only for a target whose stereo top stands below this height above the tray [m] (0:
-    # every target): a thin one is held by a band a few mm high, where the squeeze is what
-    # resists its turning out of the pads; round and tall ones squeezed harder were pressed out
+    # ... only for a target whose top stands below this height above the tray [m] (0: every
+    # target): a thin one is held by a band a few mm high, where the squeeze is what resists its
+    # turning out of the pads; round and tall ones squeezed harder were pressed out. The top is
+    # its class's height (``clutter.CLASSES``), for a label the catalogue lacks its stereo top:
+    # the stereo top at the grasp point reads a screwdriver's 9 mm shaft in the close view
     slip_squeeze_max_top_m: float = 0.0
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
@@ -126,11 +128,16 @@ class WorldConfig:
             )
 
 
-def squeeze_gain(cfg: WorldConfig, corrections: frozenset, z_top_m: float) -> float:
+def squeeze_gain(
+    cfg: WorldConfig, corrections: frozenset, z_top_m: float, label: str | None = None
+) -> float:
     """The fingers' gain factor of a grasp: ``cfg.slip_squeeze_gain`` with the slip correction
     for a target whose top stands below ``cfg.slip_squeeze_max_top_m`` above the tray (any
-    target if that is 0), else 1."""
-    thin = cfg.slip_squeeze_max_top_m == 0 or z_top_m < cfg.slip_squeeze_max_top_m
+    target if that is 0), else 1. The top: the height of ``label``'s class in
+    ``clutter.CLASSES``, or ``z_top_m`` [m] (the stereo top) for a label it lacks."""
+    cls = clutter.CLASSES.get(label) if label is not None else None
+    top_m = 2 * cls.half_height if cls is not None else z_top_m
+    thin = cfg.slip_squeeze_max_top_m == 0 or top_m < cfg.slip_squeeze_max_top_m
     return cfg.slip_squeeze_gain if "slip" in corrections and thin else 1.0
 
 
@@ -781,7 +788,7 @@ class PickPlaceWorld:
             "opening": opening,
             "width": width,
             "slow": "slip" in corrections,
-            "squeeze_gain": squeeze_gain(cfg, corrections, z_top),
+            "squeeze_gain": squeeze_gain(cfg, corrections, z_top, det.label),
         }
         return al.Plan(
             indicators=np.array([ind[k] for k in al.INDICATORS]),
