@@ -958,10 +958,14 @@ def test_resting_on_names_the_objects_lying_on_a_target():
 def test_two_neighbours_resting_on_the_target_are_pushed_off_in_turn():
     """The oracle is MuJoCo: a beam across one blade of the scissors and a correction pen
     across the other: the cycle's push pushes one pin, looks again, and pushes the other, so
-    that nothing rests on the scissors (ground truth contacts) and the grasp holds."""
+    that nothing rests on the scissors (ground truth contacts) and the grasp holds. At the
+    gripper's own squeeze: twice it (the thin-target default) presses this 13 mm-wide grasp of
+    the blades out of the pads in the carry (1.5 holds; README, the squeeze's trade)."""
     from jaxgrasp.sim import pick_place
 
-    world = pick_place.PickPlaceWorld(clutter.ClutterCell())
+    world = pick_place.PickPlaceWorld(
+        clutter.ClutterCell(), pick_place.WorldConfig(slip_squeeze_gain=1.0)
+    )
     cell = world.cell
     fixes = frozenset({"slip", "orientation"})
     yaw = 0.4
@@ -1059,12 +1063,13 @@ def test_squeeze_gain_only_after_a_slip_and_for_thin_targets():
     from jaxgrasp.sim.pick_place import WorldConfig, squeeze_gain
 
     slip, other = frozenset({"slip", "position"}), frozenset({"position"})
-    every = WorldConfig(slip_squeeze_gain=2.0)
+    every = WorldConfig(slip_squeeze_gain=2.0, slip_squeeze_max_top_m=0.0)
     assert squeeze_gain(every, slip, 0.05) == 2.0 and squeeze_gain(every, other, 0.008) == 1.0
     thin = WorldConfig(slip_squeeze_gain=2.0, slip_squeeze_max_top_m=0.015)
     assert squeeze_gain(thin, slip, 0.008) == 2.0  # scissors lying flat: 8 mm
     assert squeeze_gain(thin, slip, 0.026) == 1.0  # a screwdriver's handle: 26 mm
-    assert squeeze_gain(WorldConfig(), slip, 0.008) == 1.0  # the default: off
+    assert squeeze_gain(WorldConfig(), slip, 0.008) == 2.0  # the default: thin targets
+    assert squeeze_gain(WorldConfig(slip_squeeze_gain=1.0), slip, 0.008) == 1.0  # off
     # a class the catalogue knows: its height, not the stereo top (a screwdriver's shaft, 9 mm)
     assert squeeze_gain(thin, slip, 0.009, "screwdriver") == 1.0  # 26 mm high
     assert squeeze_gain(thin, slip, 0.036, "scissors") == 2.0  # 8 mm, read on a neighbour

@@ -58,15 +58,16 @@ class WorldConfig:
     # after a slip the fingers squeeze this many times harder (their position gain scaled): 2
     # holds scissors grasped 15 mm off their crossing, where the gripper's own ~8 N squeeze lets
     # them turn out of the pads; above ~2.5 the soft contacts' penetration lets a thin blade
-    # squirt out of the pads in the carry. 1 (off, the default): with 2 action learning at
-    # limit 3 gained scissors and lost screwdrivers and attractors, 0.926 against 0.934 (README)
-    slip_squeeze_gain: float = 1.0
+    # squirt out of the pads in the carry. 1: off (for every target, 2 gained scissors and lost
+    # screwdrivers and attractors, 0.926 against 0.934 at limit 3; only for thin ones, below,
+    # 0.952: README)
+    slip_squeeze_gain: float = 2.0
     # ... only for a target whose top stands below this height above the tray [m] (0: every
     # target): a thin one is held by a band a few mm high, where the squeeze is what resists its
     # turning out of the pads; round and tall ones squeezed harder were pressed out. The top is
     # its class's height (``clutter.CLASSES``), for a label the catalogue lacks its stereo top:
     # the stereo top at the grasp point reads a screwdriver's 9 mm shaft in the close view
-    slip_squeeze_max_top_m: float = 0.0
+    slip_squeeze_max_top_m: float = 0.015  # scissors, wrench 8 mm, pliers 10, ring 12; pen 18
     mu: float = 0.6  # friction for the antipodal scorer
     approach_z_m: float = 0.16
     lift_z_m: float = 0.18
