@@ -1,7 +1,9 @@
 """The stereo top (plan.info["z_top"], mm) of the first plan of the first episodes of each class,
 with the corrections {slip} and {slip, position} (close view), default config; prints
-"label [episode, top_slip, top_slip_position]". Run from the repository root."""
-import json, os, sys, collections
+"label [episode, top_slip, top_slip_position]" (ztop.txt is its output). Run from the repository root."""
+import collections
+import json
+import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 from jaxgrasp import config as config_lib
@@ -27,4 +29,3 @@ for i in eps:
         row.append(None if p is None else round(p.info["z_top"] * 1000, 1))
     out[label].append(row)
     print(label, row, flush=True)
-json.dump(out, open("ztop.json", "w"))
