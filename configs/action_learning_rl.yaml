@@ -18,7 +18,7 @@ learning_rate: 0.0003
 entropy_cost: 0.01
 discounting: 0.97
 reward_scaling: 0.1
-num_evals: 11
+num_evals: 14
 al_results: experiments/results/action_learning_cpu/results.json
 scene_workers: 0
 seeds: [0]

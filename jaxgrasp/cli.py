@@ -121,6 +121,12 @@ def _reproduce(args: argparse.Namespace) -> int:
         # said up front: a run under another MuJoCo looks like a reproduction but has other scenes
         print(f"warning: {message}", file=sys.stderr)
     result = module.run(cfg, out, progress=not args.no_progress)
+    if result.get("complete") is False:  # stopped at its wall budget, checkpointed
+        print(
+            f"\nstopped at the wall budget after {result['env_steps']} of "
+            f"{result['total_env_steps']} env steps; the same command resumes from {out}"
+        )
+        return 75  # EX_TEMPFAIL: not finished, try again
     print(f"\n{len(result['rows'])} rows; wrote {out}/results.json, {out}/report.md")
     for r in result["rows"]:
         paper = "" if r["paper"] is None else f" (paper {r['paper']:g})"

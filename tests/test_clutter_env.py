@@ -3,6 +3,7 @@ the CPU cell's objects (no cylinder left, contacts capped), the scenes are the C
 drops, bad input is named; (slow) a scripted grasp lifts a beam only when the jaw closes (MuJoCo
 physics as the oracle), and the RL reproduction runs, checkpoints and resumes."""
 
+import dataclasses
 import json
 
 import mujoco
@@ -70,6 +71,31 @@ def test_rl_config_checks():
         Config(experiment="action-learning-rl", num_evals=1)
     with pytest.raises(ValueError, match="experiment"):
         Config(experiment="action-learning")
+    with pytest.raises(ValueError, match="wall_budget_s"):
+        Config(experiment="action-learning-rl", wall_budget_s=-1)
+    # brax's epoch rounding: 10 M steps over 13 epochs of whole training steps (163,840 each)
+    cfg = Config(experiment="action-learning-rl", num_timesteps=10_000_000, num_evals=14)
+    assert cfg.epoch_env_steps == 5 * 163_840 and cfg.total_env_steps == 13 * 5 * 163_840
+
+
+def test_rl_scene_cache(tmp_path):
+    """Scenes are dropped once and read back for the same seeds; other seeds drop afresh."""
+    from jaxgrasp.experiments.action_learning_rl import Config, cached_scenes
+    from jaxgrasp.sim import clutter_env
+
+    cfg = Config(experiment="action-learning-rl", n_train_scenes=2, n_eval_scenes=1,
+                 scene_workers=1)  # fmt: skip
+    path = tmp_path / "scenes.npz"
+    train, evals = cached_scenes(path, cfg)
+    direct = clutter_env.scene_table([0], tuple(cfg.n_objects))  # episode 0 of seeds [0]
+    for k, v in direct.items():
+        np.testing.assert_array_equal(evals[k], v)
+    assert train["target"].shape == (2,)
+    again = cached_scenes(path, cfg)
+    for k in train:
+        np.testing.assert_array_equal(again[0][k], train[k])
+    other = cached_scenes(path, dataclasses.replace(cfg, n_train_scenes=3))
+    assert other[0]["target"].shape == (3,)
 
 
 @pytest.mark.slow  # ~1.5 min of MJX compiles on 2 cores
@@ -95,25 +121,32 @@ def test_a_scripted_grasp_lifts_the_beam_only_with_the_jaw_closed():
     assert bool(jnp.all(jnp.isfinite(s.obs)))
 
 
-@pytest.mark.slow  # ~5 min on 2 cores: PPO and evaluator compiles, twice
+@pytest.mark.slow  # ~16 min on 2 cores: PPO and evaluator compiles, three times
 def test_rl_reproduction_runs_checkpoints_and_resumes(tmp_path):
     from jaxgrasp import config as config_lib
     from jaxgrasp.experiments import CONFIG_DIR
     from jaxgrasp.experiments import action_learning_rl as rl
 
     path = str(CONFIG_DIR / "action_learning_rl.yaml")
-    quick = config_lib.load(path, rl.Config, [])
-    cfg = config_lib.load(path, rl.Config, list(quick.quick) + ["al_results=''"])
+    quick = list(config_lib.load(path, rl.Config, []).quick) + ["al_results=''", "num_evals=3"]
+    # a wall budget no epoch fits in: it stops, checkpointed, after the first epoch
+    cut = config_lib.load(path, rl.Config, quick + ["wall_budget_s=0.001"])
+    assert cut.epoch_env_steps == 20 and cut.total_env_steps == 40  # 40 steps, 2 epochs of 20
+    part = rl.run(cut, tmp_path, progress=False)
+    assert part["complete"] is False and part["env_steps"] == 20
+    assert not (tmp_path / "results.json").exists()
+    assert (tmp_path / "scenes.npz").exists()
+    # the same folder without the budget: resumes there, on the same grid, and finishes
+    cfg = config_lib.load(path, rl.Config, quick)
     res = rl.run(cfg, tmp_path, progress=False)
     curve = [json.loads(s) for s in (tmp_path / "curve.jsonl").read_text().splitlines()]
-    assert [c["env_steps"] for c in curve] == [0, curve[-1]["env_steps"]]
-    assert curve[-1]["env_steps"] >= cfg.num_timesteps and curve[-1]["n"] == cfg.n_eval_scenes
+    assert [c["env_steps"] for c in curve] == [0, 20, 40]
+    assert all(c["n"] == cfg.n_eval_scenes for c in curve)
     assert (tmp_path / "rl_success_vs_steps.png").exists()
     assert res["rows"][0]["ours"] == curve[-1]["rate"]
     # more steps asked of the same folder: it resumes from the checkpoint, not from scratch
-    more = config_lib.load(path, rl.Config, list(quick.quick) + ["al_results=''",
-                                                                   "num_timesteps=80"])  # fmt: skip
+    more = config_lib.load(path, rl.Config, quick + ["num_timesteps=80"])
     rl.run(more, tmp_path, progress=False)
     curve2 = [json.loads(s) for s in (tmp_path / "curve.jsonl").read_text().splitlines()]
-    assert curve2[:2] == curve and curve2[-1]["env_steps"] >= 80
-    assert len(curve2) == 3  # the restored policy is not evaluated twice
+    assert curve2[:3] == curve and curve2[-1]["env_steps"] == 80
+    assert len(curve2) == 4  # the restored policy is not evaluated twice

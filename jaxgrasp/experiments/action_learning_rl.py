@@ -15,7 +15,12 @@ to its cycle limit and must also carry the target into the bin.
 A killed run resumes from the last checkpoint (brax's ``save_checkpoint_path``, one per
 evaluation) with the policy, value function and observation normaliser restored; the
 optimiser's moments start again, so a resumed run is close to, not equal to, an uninterrupted
-one. The success curve is kept in ``curve.jsonl`` (one line per evaluation).
+one. A resumed run keeps the uninterrupted run's evaluation grid (the same env steps per epoch,
+hence the same compiled epoch and the same points on the curve). The success curve is kept in
+``curve.jsonl`` (one line per evaluation); the dropped scenes in ``scenes.npz`` (reused by a
+resumed run). ``wall_budget_s`` stops a run, checkpointed, before an epoch that would not end
+inside it (for jobs under a time limit): ``run`` then returns ``{"complete": False, ...}`` and
+the next call with the same ``out_dir`` goes on.
 """
 
 from __future__ import annotations
@@ -54,6 +59,9 @@ class Config:
     # action learning's committed results, plotted next to RL's ("" = none)
     al_results: str = "experiments/results/action_learning_cpu/results.json"
     scene_workers: int = 0  # processes that drop the scenes (0 = one per CPU core, at most 16)
+    # wall time [s] of one call, from its start: stop checkpointed before an epoch that would
+    # end after it (0 = no limit)
+    wall_budget_s: float = 0.0
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -82,6 +90,23 @@ class Config:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
         if self.scene_workers < 0:
             raise ValueError(f"scene_workers must be >= 0, got {self.scene_workers}")
+        if self.wall_budget_s < 0:
+            raise ValueError(f"wall_budget_s must be >= 0 (0 = no limit), got {self.wall_budget_s}")
+
+    @property
+    def env_steps_per_training_step(self) -> int:
+        return self.batch_size * self.unroll_length * self.num_minibatches
+
+    @property
+    def epoch_env_steps(self) -> int:
+        """Env steps between evaluations as brax PPO rounds them for the whole run."""
+        per = self.env_steps_per_training_step
+        return -(-self.num_timesteps // ((self.num_evals - 1) * per)) * per
+
+    @property
+    def total_env_steps(self) -> int:
+        """Env steps the run trains (brax rounds ``num_timesteps`` up to whole epochs)."""
+        return (self.num_evals - 1) * self.epoch_env_steps
 
 
 def eval_seeds(cfg: Config) -> list[int]:
@@ -125,6 +150,33 @@ def scenes(seeds: list[int], n_objects, workers: int = 0) -> dict:
     ) as ex:
         parts = list(ex.map(_scene_chunk, chunks, [tuple(n_objects)] * len(chunks)))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def cached_scenes(path: Path, cfg: Config) -> tuple[dict, dict]:
+    """The training and evaluation scene tables, from ``path`` (an ``.npz``) when it holds the
+    same seeds and object counts, else dropped (``scenes``) and written there atomically."""
+    train, evals = train_seeds(cfg), eval_seeds(cfg)
+    key = np.asarray(train + evals + list(cfg.n_objects), np.int64)
+    if path.exists():
+        with np.load(path) as z:
+            if "key" in z and np.array_equal(z["key"], key):
+                tables = {k: z[k] for k in z.files if k != "key"}
+                return _prefixed(tables, "train/"), _prefixed(tables, "eval/")
+    train_sc = scenes(train, cfg.n_objects, cfg.scene_workers)
+    eval_sc = scenes(evals, cfg.n_objects, cfg.scene_workers)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, key=key, **{f"train/{k}": v for k, v in train_sc.items()},
+             **{f"eval/{k}": v for k, v in eval_sc.items()})  # fmt: skip
+    tmp.replace(path)
+    return train_sc, eval_sc
+
+
+def _prefixed(tables: dict, prefix: str) -> dict:
+    return {k[len(prefix) :]: v for k, v in tables.items() if k.startswith(prefix)}
+
+
+class _OutOfTime(Exception):
+    """Raised from brax's per-evaluation callback once the wall budget leaves no epoch."""
 
 
 def make_evaluator(env, episode_length: int):
@@ -181,6 +233,9 @@ def _al_reference(path: str) -> dict:
 def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     import functools
 
+    from brax.training.acme import specs
+    from brax.training.agents.ppo import checkpoint as ppo_checkpoint
+    from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
     from tqdm.auto import tqdm
 
@@ -190,8 +245,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     t0 = time.perf_counter()
-    train_sc = scenes(train_seeds(cfg), cfg.n_objects, cfg.scene_workers)
-    eval_sc = scenes(eval_seeds(cfg), cfg.n_objects, cfg.scene_workers)
+    train_sc, eval_sc = cached_scenes(out / "scenes.npz", cfg)
     scene_s = time.perf_counter() - t0
     env = clutter_env.ClutterGraspEnv(train_sc)
     eval_env = clutter_env.ClutterGraspEnv(eval_sc)
@@ -205,13 +259,27 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         curve = [json.loads(s) for s in curve_path.read_text().splitlines() if s.strip()]
         curve = [c for c in curve if c["env_steps"] <= done_steps]
     common._atomic_write(curve_path, "".join(json.dumps(c) + "\n" for c in curve))
-    remaining = cfg.num_timesteps - done_steps
-    bar = tqdm(total=cfg.num_timesteps, initial=done_steps, unit="step", disable=not progress,
+    remaining = cfg.total_env_steps - done_steps
+    # the epochs left, each as long as the uninterrupted run's (brax sizes a call's epochs from
+    # its num_timesteps / (num_evals - 1)): the same grid, the same compiled epoch
+    epochs_left = -(-remaining // cfg.epoch_env_steps)
+    bar = tqdm(total=cfg.total_env_steps, initial=done_steps, unit="step", disable=not progress,
                desc="PPO env steps")  # fmt: skip
+
+    save_dir = ckpt_dir / f"{done_steps:012d}"
+    last_t = [None]  # when the last callback ended [s from t_start]: cycles are timed between
+
+    def out_of_time(now: float) -> bool:
+        """Would the next epoch, evaluation and checkpoint end after the wall budget? Judged by
+        the last cycle (epoch + evaluation + checkpoint; the first one's includes compiling)."""
+        if not cfg.wall_budget_s or last_t[0] is None:
+            return False
+        return now + 1.1 * (now - last_t[0]) + 20.0 > cfg.wall_budget_s  # 20 s: save, exit
 
     def policy_params_fn(step, make_policy, params):
         total = done_steps + int(step)
         if restore is not None and step == 0:
+            last_t[0] = time.perf_counter() - t_start
             return  # the restored policy's point is on the curve already
         s = np.asarray(success(make_policy, params))
         k = int(s.sum())
@@ -226,10 +294,22 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         if not progress:  # a line per evaluation, for logs
             print(f"env steps {total}: success {point['rate']:.3f} ({k}/{s.size}), "
                   f"{point['wall_s']:.0f} s", flush=True)  # fmt: skip
+        now = time.perf_counter() - t_start
+        if 0 < total < cfg.total_env_steps and out_of_time(now):
+            # brax saves its checkpoint after this callback returns: save it here, then stop
+            ppo_checkpoint.save(save_dir, int(step), params, ckpt_config)
+            raise _OutOfTime(total)
+        last_t[0] = now
 
     t0 = time.perf_counter()
+    stopped_at = None
     if remaining > 0:
-        save_dir = ckpt_dir / f"{done_steps:012d}"
+        ckpt_config = ppo_checkpoint.network_config(
+            observation_size=specs.Array((env.observation_size,), np.dtype("float32")),
+            action_size=env.action_size,
+            normalize_observations=True,
+            network_factory=ppo_networks.make_ppo_networks,
+        )
         train = functools.partial(
             ppo.train,
             environment=env,
@@ -245,7 +325,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             discounting=cfg.discounting,
             reward_scaling=cfg.reward_scaling,
             normalize_observations=True,
-            num_evals=cfg.num_evals,
+            num_evals=epochs_left + 1,
             run_evals=False,  # our evaluator runs the action-learning scenes instead
             seed=cfg.seeds[0],
             policy_params_fn=policy_params_fn,
@@ -255,9 +335,21 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             train = functools.partial(
                 train, restore_checkpoint_path=str(restore), restore_value_fn=True
             )
-        train()
+        try:
+            train()
+        except _OutOfTime as stop:
+            stopped_at = int(stop.args[0])
     train_s = time.perf_counter() - t0
     bar.close()
+    if stopped_at is not None:
+        wall_s = time.perf_counter() - t_start
+        return {
+            "complete": False,
+            "env_steps": stopped_at,
+            "total_env_steps": cfg.total_env_steps,
+            "curve": curve,
+            "wall_s": wall_s,
+        }
 
     final = curve[-1]
     al = _al_reference(cfg.al_results)
