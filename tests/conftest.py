@@ -41,3 +41,9 @@ def toy_modified_chain(**extra) -> jg.DHChain:
         convention="modified",
         **extra,
     )
+
+
+def pytest_xdist_auto_num_workers(config):
+    """Workers for `-n auto`: one per core, at most 4 (each holds its own JAX compile cache and
+    MuJoCo renderer, ~1-2 GB; compiles dominate, so more workers than modules buy nothing)."""
+    return max(1, min(os.cpu_count() or 1, 4))
