@@ -9,6 +9,11 @@ if (
 ):
     os.environ["MUJOCO_GL"] = "egl"
 
+# under pytest-xdist each worker is its own JAX process: on a machine with a GPU, XLA's default
+# preallocation (75% of its memory per process) leaves the second worker out of memory
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
 import jax
 import numpy as np
 import pytest
@@ -44,6 +49,6 @@ def toy_modified_chain(**extra) -> jg.DHChain:
 
 
 def pytest_xdist_auto_num_workers(config):
-    """Workers for `-n auto`: one per core, at most 4 (each holds its own JAX compile cache and
-    MuJoCo renderer, ~1-2 GB; compiles dominate, so more workers than modules buy nothing)."""
+    """Workers for `-n auto`: one per core, at most 4 (each worker is a whole JAX process with its
+    own compile cache and MuJoCo renderer, so a large host would otherwise start dozens)."""
     return max(1, min(os.cpu_count() or 1, 4))
