@@ -79,13 +79,14 @@ def test_rl_config_checks():
 
 
 def test_rl_scene_cache(tmp_path):
-    """Scenes are dropped once and read back for the same seeds; other seeds drop afresh."""
+    """Scenes are dropped once (into a folder made for them) and read back for the same seeds;
+    other seeds drop afresh."""
     from jaxgrasp.experiments.action_learning_rl import Config, cached_scenes
     from jaxgrasp.sim import clutter_env
 
     cfg = Config(experiment="action-learning-rl", n_train_scenes=2, n_eval_scenes=1,
                  scene_workers=1)  # fmt: skip
-    path = tmp_path / "scenes.npz"
+    path = tmp_path / "not_yet" / "scenes.npz"
     train, evals = cached_scenes(path, cfg)
     direct = clutter_env.scene_table([0], tuple(cfg.n_objects))  # episode 0 of seeds [0]
     for k, v in direct.items():

@@ -165,6 +165,7 @@ def cached_scenes(path: Path, cfg: Config) -> tuple[dict, dict]:
     train_sc = scenes(train, cfg.n_objects, cfg.scene_workers)
     eval_sc = scenes(evals, cfg.n_objects, cfg.scene_workers)
     tmp = path.with_suffix(".tmp.npz")
+    tmp.parent.mkdir(parents=True, exist_ok=True)
     np.savez(tmp, key=key, **{f"train/{k}": v for k, v in train_sc.items()},
              **{f"eval/{k}": v for k, v in eval_sc.items()})  # fmt: skip
     tmp.replace(path)
