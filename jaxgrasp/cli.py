@@ -73,6 +73,9 @@ def _bench_kinematics(args: argparse.Namespace) -> int:
         kwargs["ik_batches"] = args.ik_batches
     if args.repeats:
         kwargs["repeats"] = args.repeats
+    for name in ("anchor_max_batch", "mjx_max_batch"):
+        if getattr(args, name) is not None:
+            kwargs[name] = getattr(args, name)
     if args.min_seconds is not None:
         if args.min_seconds < 0:
             print(f"error: --min-seconds must be >= 0, got {args.min_seconds}", file=sys.stderr)
@@ -251,6 +254,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_kin.add_argument("--ik-batches", type=_parse_batches, help="ik batch sizes, e.g. 1e3,1e5")
     p_kin.add_argument("--repeats", type=int, help="timed repeats per case (median is reported)")
+    p_kin.add_argument(
+        "--anchor-max-batch",
+        type=lambda t: _parse_batches(t)[0],
+        help="largest fk/jacobian batch the anchors are measured at (default 1e6), e.g. 1e5",
+    )
+    p_kin.add_argument(
+        "--mjx-max-batch",
+        type=lambda t: _parse_batches(t)[0],
+        help="the same for MJX alone (its kinematics of a robot file are slow on a CPU)",
+    )
     p_kin.add_argument(
         "--min-seconds",
         type=float,

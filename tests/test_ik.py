@@ -188,3 +188,31 @@ def test_unconverged_run_returns_its_best_iterate():
     assert not bool(jnp.any(r.success))
     assert float(jnp.min(start_err)) > 1e-3
     assert float(jnp.max(r.pos_err)) < 1e-5
+
+
+def test_a_target_solves_as_it_would_alone():
+    """The batch is worked in rounds of the targets still searching (gathered and scattered
+    back): every target's iterations and answer must be those of solving it on its own."""
+    c = jg.robots.load("edo")
+    q_true = random_q(c, 40, seed=27).astype(np.float32)
+    rng = np.random.default_rng(27)
+    q_init = np.clip(q_true + rng.normal(0.0, 0.6, q_true.shape), c.lower, c.upper)
+    T = np.array(jg.fk(c, q_true))
+    T[[5, 17, 33], :3, 3] = [3.0, 0.0, 0.0]  # out of reach: they search to max_iters
+    # one seed started at q_init, short steps (0.1 rad, so that they take several rounds) that
+    # keep cutting the error: no restart, so the answer does not depend on the per-target key
+    kw = dict(key=jax.random.key(3), num_seeds=1, max_iters=60, max_step=0.1)
+    batch = jg.ik(c, T, q_init=q_init.astype(np.float32), **kw)
+    alone = [jg.ik(c, T[i : i + 1], q_init=q_init[i : i + 1].astype(np.float32), **kw)
+             for i in range(len(T))]  # fmt: skip
+    it_alone = np.array([int(r.iterations[0]) for r in alone])
+    assert len(set(it_alone.tolist())) > 5  # targets that take different numbers of rounds
+    assert set(it_alone[[5, 17, 33]].tolist()) == {60}
+    # (a target that stalls restarts from its random key's sequence: compare the others)
+    reachable = np.setdiff1d(np.flatnonzero(it_alone < 30), [5, 17, 33])
+    assert len(reachable) >= 30
+    np.testing.assert_array_equal(np.asarray(batch.iterations)[reachable], it_alone[reachable])
+    q_alone = np.concatenate([np.asarray(r.q) for r in alone])
+    np.testing.assert_allclose(np.asarray(batch.q)[reachable], q_alone[reachable], atol=1e-5)
+    assert np.all(np.asarray(batch.success)[reachable])
+    assert not np.any(np.asarray(batch.success)[[5, 17, 33]])

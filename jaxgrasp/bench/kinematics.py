@@ -5,7 +5,8 @@ Measured in one run on one device (DESIGN.md, "how we measure"):
   * ``dh_matmul``: a plain ``jit(vmap)`` of the 4x4 DH matrix product, and ``jacfwd`` of it,
   * ``mjx``: ``mjx.kinematics`` on the exported MJCF (TCP site pose), vmapped,
   * ``pytorch_kinematics`` (if importable): forward_kinematics, jacobian, PseudoInverseIK
-    (its defaults, with num_retries=10, which it requires; success at its own 1 mm / 0.01 rad).
+    (its defaults, with num_retries=10, which it requires; success at its own 1 mm / 0.01 rad),
+    and then ``jg.ik`` once more at that tolerance, for solves/s on equal terms.
 
 Timing: one warm-up call (compilation excluded), then the median of at least ``repeats`` calls,
 each ended by ``block_until_ready`` (``torch.cuda.synchronize`` for torch); calls go on until they
@@ -162,6 +163,7 @@ def run(
     fk_batches: tuple[int, ...] = (10**3, 10**4, 10**5, 10**6, 10**7),
     ik_batches: tuple[int, ...] = (10**3, 10**4, 10**5),
     anchor_max_batch: int = 10**6,
+    mjx_max_batch: int | None = None,
     pk_ik_max_batch: int = 10**4,
     repeats: int = 5,
     min_seconds: float | None = None,
@@ -172,8 +174,11 @@ def run(
 ) -> dict:
     """Run the benchmark and return {"device", "versions", "rows", ...} (see module docstring).
 
-    ``min_seconds``: timed calls per measurement go on until they add up to this much (default
-    GPU_MIN_SECONDS on a GPU, 0 elsewhere: the CPU's clock needs no ramp and its calls are slow).
+    ``anchor_max_batch``: the largest fk / Jacobian batch the anchors are measured at
+    (``mjx_max_batch`` for MJX, default the same: MJX's kinematics of a general chain on a CPU
+    take seconds per thousand poses). ``min_seconds``: timed calls per measurement go on until
+    they add up to this much (default GPU_MIN_SECONDS on a GPU, 0 elsewhere: the CPU's clock needs
+    no ramp and its calls are slow).
     ``robot``: a registered name or a URDF / MJCF file (``tip``, ``base``: its tip and base link
     or body); pytorch_kinematics then loads the same file, and the DH-product anchors, which
     need a DH table, are left out.
@@ -229,8 +234,10 @@ def run(
             rows.add(op, "jaxgrasp", batch, t, fk_bytes)
             if anchors and is_dh:  # jitted JAX like ours: measured at every batch size
                 measure_anchor(rows, op, "dh_matmul", batch, jax_measure(dh_fk, q), fk_bytes)
-            if anchors and batch <= anchor_max_batch:
+            mjx_cap = anchor_max_batch if mjx_max_batch is None else mjx_max_batch
+            if anchors and batch <= min(anchor_max_batch, mjx_cap):
                 measure_anchor(rows, op, "mjx", batch, jax_measure(mjx_fn, q), fk_bytes)
+            if anchors and batch <= anchor_max_batch:
                 if pk_mod:
                     pk, torch, pk_chain = pk_mod
 
@@ -268,10 +275,18 @@ def run(
                 success=float(jnp.mean(r.success)),
                 tolerance="0.1 mm / 0.001 rad",
                 mean_iterations=float(jnp.mean(r.iterations)),
-                # the batched loop runs until its slowest target: time / this = one iteration
-                loop_iterations=int(jnp.max(r.iterations)),
+                max_iterations=int(jnp.max(r.iterations)),
             )
             if anchors and pk_mod and batch <= pk_ik_max_batch:
+                # ours again at the anchor's looser tolerance: solves/s at equal terms
+                t, r = _median_seconds(
+                    lambda T_, k=key: jg.ik(chain, T_, key=k, pos_tol=1e-3, rot_tol=1e-2),
+                    T,
+                    **jax_timer,
+                )
+                rows.add(op, "jaxgrasp", batch, t, ik_bytes, success=float(jnp.mean(r.success)),
+                         tolerance="1 mm / 0.01 rad",
+                         mean_iterations=float(jnp.mean(r.iterations)))  # fmt: skip
                 pk, torch, pk_chain = pk_mod
 
                 def pk_ik(T=T, pk=pk, torch=torch, c=pk_chain):

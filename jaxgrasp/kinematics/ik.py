@@ -14,14 +14,15 @@ far from it or near a singularity; the accept test makes every iterate at least 
 last; clipping keeps q inside the limits at every step. A seed that stops making progress (a local
 minimum, often pinned at a joint limit) restarts from the next point of a Kronecker (golden
 ratio) sequence started at its random seed: deterministic, cheap, and well spread. A target stops
-iterating once any of its seeds is within tolerance (the vmapped while loop runs until every
-target has stopped or ``max_iters``); the best seed is returned.
+iterating once any of its seeds is within tolerance or after ``max_iters``; the best seed is
+returned. The batch is worked in rounds of the targets still searching (``rounds.py``), so a few
+slow targets do not make every target pay for their iterations.
 
 Speed: the loop body is scalar code vmapped over targets and seeds (see ``fk.py``): the normal
 equations are built entry by entry and solved by an unrolled Cholesky factorisation, the rotation
-log map picks its pivot with ``where`` instead of an argmax, and the loop state is a tuple of
-scalars (no stacked (n,) vectors), so one LM iteration of the whole batch is a few fused
-elementwise kernels, with no batched ``dot`` or LAPACK call.
+log map picks its pivot with ``where`` instead of an argmax (``unrolled.py``), and the loop state
+is a tuple of scalars (no stacked (n,) vectors), so one LM iteration of the whole batch is a few
+fused elementwise kernels, with no batched ``dot`` or LAPACK call.
 
 Fixed joints (paper D fixes q4 = 0 and sets q6 from the object) are left out of the normal
 equations, so they keep their ``q_fixed`` value exactly. Position-only targets zero the rotation
@@ -43,7 +44,9 @@ from jaxtyping import Array, Bool, Float, Int
 from jaxgrasp.kinematics import se3
 from jaxgrasp.kinematics.chain import DHChain, check_q
 from jaxgrasp.kinematics.fk import cross3, jacobian_columns, walk
+from jaxgrasp.kinematics.rounds import iterate_in_rounds
 from jaxgrasp.kinematics.serial import SerialChain
+from jaxgrasp.kinematics.unrolled import rotation_log, spd_solve
 
 
 @struct.dataclass
@@ -66,60 +69,6 @@ class IKResult:
     iterations: Int[Array, "*batch"]
 
 
-def _spd_solve(A: list[list], b: list) -> list:
-    """Solve A x = b, A symmetric positive definite (nested lists of scalars), by an unrolled
-    Cholesky factorisation: O(n^3 / 6) scalar multiply-adds that fuse with the rest of the step.
-    Pivots are floored so that a (numerically) singular A gives a finite step instead of NaN."""
-    n = len(b)
-    tiny = 1e-30 if b[0].dtype == jnp.float64 else 1e-20
-    L = [[None] * n for _ in range(n)]
-    for j in range(n):
-        s = A[j][j] - sum(L[j][k] * L[j][k] for k in range(j))
-        L[j][j] = jnp.sqrt(jnp.maximum(s, tiny))
-        for i in range(j + 1, n):
-            L[i][j] = (A[i][j] - sum(L[i][k] * L[j][k] for k in range(j))) / L[j][j]
-    y = []
-    for i in range(n):
-        y.append((b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i])
-    x = [None] * n
-    for i in reversed(range(n)):
-        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
-    return x
-
-
-def _rotation_log(m: list[list]) -> tuple:
-    """Rotation vector of a 3x3 rotation given as nested scalars: Shepperd's quaternion with the
-    pivot chosen by ``where`` (no argmax, so it fuses), then 2 atan2(|v|, w) v / |v|."""
-    tr = m[0][0] + m[1][1] + m[2][2]
-    piv = (
-        1.0 + tr,
-        1.0 + m[0][0] - m[1][1] - m[2][2],
-        1.0 - m[0][0] + m[1][1] - m[2][2],
-        1.0 - m[0][0] - m[1][1] + m[2][2],
-    )
-    a, b, c = m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1]  # 4w(x, y, z)
-    d, e, f = m[0][1] + m[1][0], m[0][2] + m[2][0], m[1][2] + m[2][1]  # 4(xy, xz, yz)
-    cand = ((piv[0], a, b, c), (a, piv[1], d, e), (b, d, piv[2], f), (c, e, f, piv[3]))
-    use0 = (piv[0] >= piv[1]) & (piv[0] >= piv[2]) & (piv[0] >= piv[3])
-    use1 = (piv[1] >= piv[2]) & (piv[1] >= piv[3])
-    use2 = piv[2] >= piv[3]
-    qv = [
-        jnp.where(
-            use0, cand[0][k], jnp.where(use1, cand[1][k], jnp.where(use2, cand[2][k], cand[3][k]))
-        )
-        for k in range(4)
-    ]
-    # The chosen pivot is >= 1 (the four sum to 4), so the norm is never 0.
-    inv = jax.lax.rsqrt(sum(v * v for v in qv))
-    sgn = jnp.where(qv[0] < 0.0, -inv, inv)  # hemisphere w >= 0: angle in [0, pi]
-    w, x, y, z = (v * sgn for v in qv)
-    s_sq = x * x + y * y + z * z
-    small = s_sq < 1e-12
-    s = jnp.sqrt(jnp.where(small, 1.0, s_sq))
-    scale = jnp.where(small, 2.0 / jnp.maximum(w, 0.5), 2.0 * jnp.arctan2(s, w) / s)
-    return (x * scale, y * scale, z * scale)
-
-
 class _Options(struct.PyTreeNode):
     """Static solver settings (hashable; part of the jit cache key)."""
 
@@ -128,6 +77,17 @@ class _Options(struct.PyTreeNode):
     axis: int = struct.field(pytree_node=False)  # -1: full rotation; 0/1/2: align that TCP axis
     free: tuple[bool, ...] = struct.field(pytree_node=False)
     posture: bool = struct.field(pytree_node=False, default=False)  # pull towards q_rest
+
+
+class _Target(NamedTuple):
+    """One target's data, fixed during the search (tuples of scalars)."""
+
+    R_t: tuple  # 3x3 target rotation, rows
+    p_t: tuple  # target position [m]
+    q_fixed: tuple  # n joint values [rad], clipped to the limits (used for the fixed joints)
+    q_rest: tuple  # n rest joint values [rad] (posture term)
+    u0: tuple  # n arrays (S,): each seed's start in the unit cube of joint ranges
+    ok: jax.Array  # target and fixed values finite
 
 
 class _Lane(NamedTuple):
@@ -149,38 +109,25 @@ _STALL = 6  # iterations without progress before a seed is restarted
 _KRONECKER = tuple(float(np.sqrt(p) % 1.0) for p in (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37))
 
 
-def _solve_target(chain, T_target, key, q_fixed, q_init, q_rest, tols, max_iters, opts: _Options):
-    """LM from ``num_seeds`` parallel seeds towards one target (4, 4).
+class _LM:
+    """Projected Levenberg-Marquardt towards one target from ``num_seeds`` seeds (module
+    docstring); ``prepare``, ``iterate`` and ``finish`` act on one target and are vmapped over
+    the batch."""
 
-    Returns (q (n,), pos_err, rot_err, success, iterations) for the best seed.
-    """
-    pos_tol, rot_tol, rot_weight, lambda_min, max_step, posture_weight = tols
-    dtype = T_target.dtype
-    n, S = chain.n_joints, opts.num_seeds
-    free = [i for i in range(n) if opts.free[i]]
-    target_ok = jnp.all(jnp.isfinite(T_target))
-    # A non-finite target is replaced by a harmless one so that the iterates stay finite; it can
-    # never count as a success.
-    T_t = jnp.where(target_ok, T_target, jnp.eye(4, dtype=dtype))
-    R_t = [[T_t[r, c] for c in range(3)] for r in range(3)]
-    p_t = [T_t[r, 3] for r in range(3)]
-    w_rot = jnp.zeros((), dtype) if opts.position_only else rot_weight
-    W = (1.0, 1.0, 1.0, w_rot, w_rot, w_rot)
-    lo = [chain.lower[i] for i in range(n)]
-    hi = [chain.upper[i] for i in range(n)]
-    # Non-finite fixed values make the target unsolvable (success=False), never NaN in q.
-    fixed_ok = jnp.all(
-        jnp.stack(
-            [jnp.isfinite(q_fixed[i]) for i in range(n) if not opts.free[i]] or [jnp.array(True)]
-        )
-    )
-    target_ok &= fixed_ok
-    q_fixed = [
-        jnp.clip(jnp.where(jnp.isfinite(q_fixed[i]), q_fixed[i], 0.0), lo[i], hi[i])
-        for i in range(n)
-    ]
+    def __init__(self, chain, tols, opts: _Options):
+        self.chain, self.opts = chain, opts
+        (self.pos_tol, self.rot_tol, rot_weight, self.lambda_min, self.max_step,
+         self.posture_weight) = tols  # fmt: skip
+        n = chain.n_joints
+        self.n = n
+        self.free = [i for i in range(n) if opts.free[i]]
+        self.lo = [chain.lower[i] for i in range(n)]
+        self.hi = [chain.upper[i] for i in range(n)]
+        self.w_rot = jnp.zeros_like(rot_weight) if opts.position_only else rot_weight
+        self.W = (1.0, 1.0, 1.0, self.w_rot, self.w_rot, self.w_rot)
 
-    def weighted_error(w):  # Walk -> 6 scalars
+    def weighted_error(self, tgt: _Target, w) -> list:  # Walk -> 6 scalars
+        opts, R_t = self.opts, tgt.R_t
         cols = (w.tcp.x, w.tcp.y, w.tcp.z)
         if opts.position_only:
             e_rot = (0.0, 0.0, 0.0)
@@ -190,79 +137,118 @@ def _solve_target(chain, T_target, key, q_fixed, q_init, q_rest, tols, max_iters
             R_err = [
                 [sum(R_t[r][k] * cols[k][c] for k in range(3)) for c in range(3)] for r in range(3)
             ]
-            e_rot = _rotation_log(R_err)
-        e = [p_t[k] - w.tcp.p[k] for k in range(3)] + list(e_rot)
-        return [e[r] * W[r] for r in range(6)]
+            e_rot = rotation_log(R_err)
+        e = [tgt.p_t[k] - w.tcp.p[k] for k in range(3)] + list(e_rot)
+        return [e[r] * self.W[r] for r in range(6)]
 
-    def converged(e_w):
-        ok = e_w[0] ** 2 + e_w[1] ** 2 + e_w[2] ** 2 <= pos_tol**2
-        if not opts.position_only:
+    def converged(self, e_w):
+        ok = e_w[0] ** 2 + e_w[1] ** 2 + e_w[2] ** 2 <= self.pos_tol**2
+        if not self.opts.position_only:
             # axis mode: the residual is the chord 2 sin(angle / 2) of the axis angle
-            bound = 2.0 * jnp.sin(0.5 * rot_tol) if opts.axis >= 0 else rot_tol
-            ok &= e_w[3] ** 2 + e_w[4] ** 2 + e_w[5] ** 2 <= (bound * w_rot) ** 2
+            bound = 2.0 * jnp.sin(0.5 * self.rot_tol) if self.opts.axis >= 0 else self.rot_tol
+            ok &= e_w[3] ** 2 + e_w[4] ** 2 + e_w[5] ** 2 <= (bound * self.w_rot) ** 2
         return ok
 
-    def sq(e_w):
-        return sum(v * v for v in e_w)
-
-    def kronecker(u0, restarts):  # the seed's restart point in q, as a tuple of n scalars
+    def kronecker(self, tgt: _Target, u0, restarts):  # a restart point in q (n scalars)
+        lo, hi = self.lo, self.hi
         return tuple(
             lo[i] + jnp.mod(u0[i] + restarts * _KRONECKER[i], 1.0) * (hi[i] - lo[i])
-            if opts.free[i]
-            else q_fixed[i]
-            for i in range(n)
+            if self.opts.free[i]
+            else tgt.q_fixed[i]
+            for i in range(self.n)
         )
 
-    def before(cost_a, ok_a, cost_b, ok_b):  # a ranks before b: converged first, then by cost
-        # (lexicographic: an offset like cost + 1e6 would swallow float32 costs of ~1e-8)
-        return (ok_a & ~ok_b) | ((ok_a == ok_b) & (cost_a < cost_b))
+    def prepare(self, T_target, key, q_fixed, q_init, q_rest) -> tuple[_Target, _Lane]:
+        """The target's data and its seeds' starting lanes (S,)."""
+        n, S, opts, lo, hi = self.n, self.opts.num_seeds, self.opts, self.lo, self.hi
+        dtype = T_target.dtype
+        ok = jnp.all(jnp.isfinite(T_target))
+        # A non-finite target is replaced by a harmless one so that the iterates stay finite;
+        # it can never count as a success.
+        T_t = jnp.where(ok, T_target, jnp.eye(4, dtype=dtype))
+        # Non-finite fixed values make the target unsolvable (success=False), never NaN in q.
+        for i in range(n):
+            if not opts.free[i]:
+                ok &= jnp.isfinite(q_fixed[i])
+        u0 = jax.random.uniform(key, (S, n), dtype=dtype)
+        tgt = _Target(
+            R_t=tuple(tuple(T_t[r, c] for c in range(3)) for r in range(3)),
+            p_t=tuple(T_t[r, 3] for r in range(3)),
+            q_fixed=tuple(
+                jnp.clip(jnp.where(jnp.isfinite(q_fixed[i]), q_fixed[i], 0.0), lo[i], hi[i])
+                for i in range(n)
+            ),
+            q_rest=tuple(q_rest[i] for i in range(n)),
+            u0=tuple(u0[:, i] for i in range(n)),
+            ok=ok,
+        )
+        q0 = self.kronecker(tgt, tgt.u0, jnp.zeros((S,), dtype))
+        if q_init is None and opts.posture:  # seed 0 starts at the rest configuration
+            q_init = q_rest
+        if q_init is not None:  # seed 0 starts at the user's guess
+            seed0 = jnp.arange(S) == 0
+            # a non-finite guess is ignored (that seed stays random)
+            q0 = tuple(
+                jnp.where(seed0 & jnp.isfinite(q_init[i]), q_init[i], q0[i])
+                if opts.free[i]
+                else q0[i]
+                for i in range(n)
+            )
+        q0 = tuple(jnp.broadcast_to(jnp.clip(v, lo[i], hi[i]), (S,)) for i, v in enumerate(q0))
+        e0 = jax.vmap(lambda q: self.weighted_error(tgt, walk(self.chain, q)))(q0)
+        cost0 = sum(v * v for v in e0)
+        zeros_i = jnp.zeros((S,), jnp.int32)
+        lanes = _Lane(q0, jnp.ones((S,), dtype), zeros_i, jnp.zeros((S,), dtype), q0, cost0,
+                      self.converged(e0))  # fmt: skip
+        return tgt, lanes
 
-    def lane_step(lane: _Lane, u0) -> _Lane:
+    def step(self, tgt: _Target, lane: _Lane, u0) -> _Lane:
         """One LM iteration of one seed."""
+        chain, opts, free, lo, hi, W = self.chain, self.opts, self.free, self.lo, self.hi, self.W
         q, mu, stall, restarts, best_q, best_cost, best_ok = lane
         w = walk(chain, q)
-        e_w = weighted_error(w)
-        cost = sq(e_w)
+        e_w = self.weighted_error(tgt, w)
+        cost = sum(v * v for v in e_w)
         J = jacobian_columns(chain, w)
         if opts.axis >= 0:  # rotation rows become d(a)/dq_i = omega_i x a
             a = (w.tcp.x, w.tcp.y, w.tcp.z)[opts.axis]
             J = [col[:3] + cross3(col[3:], a) for col in J]
         Jw = {i: [J[i][r] * W[r] for r in range(6)] for i in free}
-        lam = mu * cost + lambda_min
+        lam = mu * cost + self.lambda_min
         A = [
             [sum(Jw[a][r] * Jw[b][r] for r in range(6)) + (lam if a == b else 0.0) for b in free]
             for a in free
         ]
         g = [sum(Jw[a][r] * e_w[r] for r in range(6)) for a in free]
-        dq = _spd_solve(A, g)
+        dq = spd_solve(A, g)
 
-        def step(dq):  # capped, clipped to the limits, evaluated
+        def trial(dq):  # capped, clipped to the limits, evaluated
             # the linearisation is not trusted over more than max_step rad per joint
             biggest = reduce(jnp.maximum, [jnp.abs(v) for v in dq])
-            shrink = jnp.minimum(1.0, max_step / (biggest + 1e-12))
+            shrink = jnp.minimum(1.0, self.max_step / (biggest + 1e-12))
             dq = [jnp.where(jnp.isfinite(v), v * shrink, 0.0) for v in dq]
             q_new = list(q)
             for k, i in enumerate(free):
                 q_new[i] = jnp.clip(q[i] + dq[k], lo[i], hi[i])
-            e_new = weighted_error(walk(chain, q_new))
-            return q_new, e_new, sq(e_new)
+            e_new = self.weighted_error(tgt, walk(chain, q_new))
+            return q_new, e_new, sum(v * v for v in e_new)
 
-        q_new, e_new, cost_new = step(dq)
+        q_new, e_new, cost_new = trial(dq)
         if opts.posture:
             # redundancy: also a step towards q_rest projected on the task's null space,
             # v - Jw^T (Jw Jw^T + lambda I)^-1 Jw v (to first order it leaves the error as it
             # is), taken when the combined step is at least as good as the plain one, or keeps a
             # converged seed converged; it shrinks as the damping grows
-            v = [posture_weight / (1.0 + mu) * (q_rest[i] - q[i]) for i in free]
+            v = [self.posture_weight / (1.0 + mu) * (tgt.q_rest[i] - q[i]) for i in free]
             Jv = [sum(Jw[a][r] * v[k] for k, a in enumerate(free)) for r in range(6)]
             M = [
                 [sum(Jw[a][r] * Jw[a][c] for a in free) + lam * (r == c) for c in range(6)]
                 for r in range(6)
             ]
-            y = _spd_solve(M, Jv)
+            y = spd_solve(M, Jv)
             null = [v[k] - sum(Jw[a][r] * y[r] for r in range(6)) for k, a in enumerate(free)]
-            q_p, e_p, cost_p = step([dq[k] + null[k] for k in range(len(free))])
-            use = (cost_p <= cost_new) | (converged(e_p) & converged(e_new))
+            q_p, e_p, cost_p = trial([dq[k] + null[k] for k in range(len(free))])
+            use = (cost_p <= cost_new) | (self.converged(e_p) & self.converged(e_new))
             q_new = [jnp.where(use, a, b) for a, b in zip(q_p, q_new, strict=True)]
             e_new = [jnp.where(use, a, b) for a, b in zip(e_p, e_new, strict=True)]
             cost_new = jnp.where(use, cost_p, cost_new)
@@ -270,9 +256,11 @@ def _solve_target(chain, T_target, key, q_fixed, q_init, q_rest, tols, max_iters
         progress = cost_new < _PROGRESS * cost
         q = tuple(jnp.where(better, a, b) for a, b in zip(q_new, q, strict=True))
         cost = jnp.where(better, cost_new, cost)
-        ok = jnp.where(better, converged(e_new), converged(e_w))
+        ok = jnp.where(better, self.converged(e_new), self.converged(e_w))
         mu = jnp.where(better, mu * 0.5, mu * 4.0)
-        take = before(cost, ok, best_cost, best_ok)
+        # the best iterate so far ranks converged first, then by cost (lexicographic: an offset
+        # like cost + 1e6 would swallow float32 costs of ~1e-8)
+        take = (ok & ~best_ok) | ((ok == best_ok) & (cost < best_cost))
         best_q = tuple(jnp.where(take, a, b) for a, b in zip(q, best_q, strict=True))
         best_cost = jnp.where(take, cost, best_cost)
         best_ok = best_ok | ok
@@ -280,60 +268,41 @@ def _solve_target(chain, T_target, key, q_fixed, q_init, q_rest, tols, max_iters
         stall = jnp.where(progress, 0, stall + 1)
         restart = stall >= _STALL
         restarts = jnp.where(restart, restarts + 1, restarts)
-        fresh = kronecker(u0, restarts)
+        fresh = self.kronecker(tgt, u0, restarts)
         q = tuple(jnp.where(restart, a, b) for a, b in zip(fresh, q, strict=True))
         mu = jnp.where(restart, 1.0, mu)
         stall = jnp.where(restart, 0, stall)
         return _Lane(q, mu, stall, restarts, best_q, best_cost, best_ok)
 
-    u0 = jax.random.uniform(key, (S, n), dtype=dtype)
-    u0 = tuple(u0[:, i] for i in range(n))
-    q0 = kronecker(u0, jnp.zeros((S,), dtype))
-    if q_init is None and opts.posture:  # seed 0 starts at the rest configuration
-        q_init = q_rest
-    if q_init is not None:  # seed 0 starts at the user's guess
-        seed0 = jnp.arange(S) == 0
-        # a non-finite guess is ignored (that seed stays random)
-        q0 = tuple(
-            jnp.where(seed0 & jnp.isfinite(q_init[i]), q_init[i], q0[i]) if opts.free[i] else q0[i]
-            for i in range(n)
-        )
-    q0 = tuple(jnp.broadcast_to(jnp.clip(v, lo[i], hi[i]), (S,)) for i, v in enumerate(q0))
-    e0 = jax.vmap(lambda q: weighted_error(walk(chain, q)))(q0)
-    ones = jnp.ones((S,), dtype)
-    zeros_i = jnp.zeros((S,), jnp.int32)
-    lanes0 = _Lane(q0, ones, zeros_i, jnp.zeros((S,), dtype), q0, sq(e0), converged(e0))
+    def iterate(self, tgt: _Target, lanes: _Lane) -> _Lane:
+        """One LM iteration of all the target's seeds."""
+        return jax.vmap(self.step, in_axes=(None, 0, 0))(tgt, lanes, tgt.u0)
 
-    def cond(state):
-        it, lanes = state
-        return (it < max_iters) & ~jnp.any(lanes.best_ok)
-
-    def body(state):
-        it, lanes = state
-        return it + 1, jax.vmap(lane_step)(lanes, u0)
-
-    it, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), lanes0))
-    best_q, best_cost, best_ok = lanes.best_q, lanes.best_cost, lanes.best_ok
-    # the cheapest converged seed, else the cheapest seed
-    rank = best_cost
-    if opts.posture:  # of the converged seeds, the one nearest the rest configuration
-        dist = sum((best_q[i] - q_rest[i]) ** 2 for i in free)
-        rank = jnp.where(best_ok, dist, best_cost)
-    best = jnp.argmin(jnp.where(best_ok == jnp.any(best_ok), rank, jnp.inf))
-    q_best = jnp.stack([v[best] for v in best_q])
-    w = walk(chain, q_best)
-    T = jnp.stack(w.tcp.rows12()).reshape(3, 4)
-    pos_err = se3.safe_norm(T_t[:3, 3] - T[:, 3])
-    if opts.axis >= 0:
-        a_t, a = T_t[:3, opts.axis], T[:, opts.axis]
-        rot_err = jnp.arctan2(se3.safe_norm(jnp.cross(a_t, a)), jnp.dot(a_t, a))
-    else:
-        rot_err = se3.rotation_angle(T_t[:3, :3], T[:, :3])
-    in_limits = jnp.all((q_best >= chain.lower) & (q_best <= chain.upper))
-    success = (pos_err <= pos_tol) & in_limits & target_ok
-    if not opts.position_only:
-        success &= rot_err <= rot_tol
-    return q_best, pos_err, rot_err, success, it
+    def finish(self, tgt: _Target, lanes: _Lane):
+        """(q (n,), pos_err, rot_err, success) of the best seed."""
+        chain, opts = self.chain, self.opts
+        best_q, best_cost, best_ok = lanes.best_q, lanes.best_cost, lanes.best_ok
+        # the cheapest converged seed, else the cheapest seed
+        rank = best_cost
+        if opts.posture:  # of the converged seeds, the one nearest the rest configuration
+            dist = sum((best_q[i] - tgt.q_rest[i]) ** 2 for i in self.free)
+            rank = jnp.where(best_ok, dist, best_cost)
+        best = jnp.argmin(jnp.where(best_ok == jnp.any(best_ok), rank, jnp.inf))
+        q_best = jnp.stack([v[best] for v in best_q])
+        w = walk(chain, q_best)
+        T = jnp.stack(w.tcp.rows12()).reshape(3, 4)
+        R_t = jnp.array(tgt.R_t)
+        pos_err = se3.safe_norm(jnp.stack(tgt.p_t) - T[:, 3])
+        if opts.axis >= 0:
+            a_t, a = R_t[:, opts.axis], T[:, opts.axis]
+            rot_err = jnp.arctan2(se3.safe_norm(jnp.cross(a_t, a)), jnp.dot(a_t, a))
+        else:
+            rot_err = se3.rotation_angle(R_t, T[:, :3])
+        in_limits = jnp.all((q_best >= chain.lower) & (q_best <= chain.upper))
+        success = (pos_err <= self.pos_tol) & in_limits & tgt.ok
+        if not opts.position_only:
+            success &= rot_err <= self.rot_tol
+        return q_best, pos_err, rot_err, success
 
 
 @partial(jax.jit, static_argnames=("opts",))
@@ -347,10 +316,12 @@ def _ik_kernel(chain, T_target, q_init, q_fixed, q_rest, key, tols, max_iters, o
     q_fixed_flat = jnp.broadcast_to(q_fixed, batch + (n,)).reshape(B, n)
     q_init_flat = None if q_init is None else jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
     q_rest_flat = jnp.broadcast_to(q_rest, batch + (n,)).reshape(B, n)
-    solve = partial(_solve_target, chain, tols=tols, max_iters=max_iters, opts=opts)
-    q, pos_err, rot_err, success, it = jax.vmap(solve)(
-        T_flat, keys, q_fixed_flat, q_init_flat, q_rest_flat
+    lm = _LM(chain, tols, opts)
+    tgts, lanes = jax.vmap(lm.prepare)(T_flat, keys, q_fixed_flat, q_init_flat, q_rest_flat)
+    lanes, it = iterate_in_rounds(
+        lm.iterate, lambda lanes: jnp.any(lanes.best_ok), tgts, lanes, max_iters
     )
+    q, pos_err, rot_err, success = jax.vmap(lm.finish)(tgts, lanes)
     return IKResult(
         q=q.reshape(batch + (n,)),
         pos_err=pos_err.reshape(batch),
