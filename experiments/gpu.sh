@@ -27,6 +27,9 @@ step() {  # step NAME COMMAND...: run, log to OUT/NAME.log, go on if it fails
 }
 step bench_kinematics jaxgrasp bench kinematics --ik-success 10000 --no-progress \
   --out "$out/bench_kinematics.json"
+# the Panda and UR5 URDFs as general chains (needs example-robot-data: pip install -e ".[test]")
+step bench_robot_files bash experiments/bench_robot_files.sh "$out/bench_robot_files" \
+  --fk-batches 1e3,1e5,1e7 --ik-batches 1e3,1e4,1e5 --mjx-max-batch 1e6
 step fk_breakdown jaxgrasp bench fk-breakdown --out "$out/fk_breakdown.json"
 step fk_pallas_scalar jaxgrasp bench fk-pallas --qload scalar --out "$out/fk_pallas_scalar.json"
 step fk_pallas_tile jaxgrasp bench fk-pallas --qload tile --out "$out/fk_pallas_tile.json"
