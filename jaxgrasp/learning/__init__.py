@@ -1,4 +1,5 @@
-"""Learned components (flax.linen + optax): the self-supervised IK MLP of paper D so far."""
+"""Learned components (flax.linen + optax): the self-supervised IK MLP of paper D, the action-
+learning policy, and the box geometry of the detectors (``boxes``)."""
 
 from jaxgrasp.learning import ik_mlp, train
 from jaxgrasp.learning.ik_mlp import IKMLP, Task, make_task
