@@ -37,6 +37,7 @@ nav:
   - Bring your own robot: own-robot.md
   - IK MLP (paper D): ik-mlp.md
   - Perception (papers A and C): perception.md
+  - Learned detection: detection.md
   - Grasping (papers B and C): grasping.md
   - Action learning (paper A): action-learning.md
   - RL baseline: rl-baseline.md

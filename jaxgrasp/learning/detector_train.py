@@ -1,0 +1,186 @@
+"""Training of the learned detectors (``ssd.SSD``): optax, one jitted epoch, orbax checkpoints
+and resume, as ``train.py`` does for the IK MLP.
+
+The training set is held in memory as arrays: images (N, S, S, 3) float in [0, 1] (square,
+``image_side`` = S) and ground truth padded to M boxes per image (boxes (N, M, 4) corners in
+image fractions, labels (N, M) 0-based classes, valid (N, M)). One epoch is one ``lax.scan``
+over minibatches in a permutation drawn from (seed, epoch), with random horizontal flips, so a
+run resumed from its checkpoint ends with exactly the parameters of an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from jaxgrasp.learning import boxes, ssd
+
+OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
+
+
+@dataclasses.dataclass(frozen=True)
+class DetectorSettings:
+    """Optimisation settings: epochs, minibatch size, learning rate (paper A: SGDM, lr 0.001,
+    batch 16, 30 epochs), the optimiser, checkpoint interval [epochs], box-loss weight."""
+
+    epochs: int = 30
+    batch_size: int = 16
+    learning_rate: float = 1e-3
+    optimiser: str = "adam"
+    momentum: float = 0.9  # SGDM
+    checkpoint_every: int = 5
+    box_weight: float = 1.0
+    flip: bool = True  # random horizontal flips
+
+    def __post_init__(self):
+        for name in ("epochs", "batch_size", "checkpoint_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if self.optimiser not in OPTIMISERS:
+            raise ValueError(f"optimiser must be one of {OPTIMISERS}, got {self.optimiser!r}")
+
+    def transform(self) -> optax.GradientTransformation:
+        if self.optimiser == "sgdm":
+            return optax.sgd(self.learning_rate, momentum=self.momentum)
+        if self.optimiser == "rmsprop":
+            return optax.rmsprop(self.learning_rate)
+        return optax.adam(self.learning_rate)
+
+
+class Dataset(NamedTuple):
+    """In-memory training data (module docstring)."""
+
+    images: np.ndarray  # (N, S, S, 3) float32 in [0, 1]
+    boxes: np.ndarray  # (N, M, 4) corners, image fractions
+    labels: np.ndarray  # (N, M) int, 0-based class
+    valid: np.ndarray  # (N, M) bool
+
+
+def check_dataset(d: Dataset, num_classes: int) -> Dataset:
+    """Shapes, dtypes and ranges of a Dataset; ValueError naming the field otherwise."""
+    im = np.asarray(d.images)
+    if im.ndim != 4 or im.shape[-1] != 3 or im.shape[1] != im.shape[2] or len(im) == 0:
+        raise ValueError(f"images must be (N, S, S, 3) with N >= 1, got {im.shape}")
+    if not np.issubdtype(im.dtype, np.floating) or not np.all(np.isfinite(im)):
+        raise ValueError("images must be finite floats in [0, 1]")
+    N = im.shape[0]
+    b, lab, v = np.asarray(d.boxes), np.asarray(d.labels), np.asarray(d.valid)
+    if b.ndim != 3 or b.shape[0] != N or b.shape[2] != 4:
+        raise ValueError(f"boxes must be (N, M, 4) with N = {N}, got {b.shape}")
+    if lab.shape != b.shape[:2] or v.shape != b.shape[:2]:
+        raise ValueError(f"labels and valid must be {b.shape[:2]}, got {lab.shape}, {v.shape}")
+    if np.any(v & ((lab < 0) | (lab >= num_classes))):
+        raise ValueError(f"labels must be class indices in [0, {num_classes})")
+    bv = b[v.astype(bool)]
+    if not np.all(np.isfinite(bv)) or np.any(bv[:, 2:] <= bv[:, :2]):
+        raise ValueError("valid boxes must be finite corners with x1 > x0 and y1 > y0")
+    return Dataset(im.astype(np.float32), b.astype(np.float32), lab.astype(np.int32),
+                   v.astype(bool))  # fmt: skip
+
+
+class DetectorTrainer:
+    """Compiles one epoch for a (model, image side, settings); ``fit`` trains or resumes."""
+
+    def __init__(self, model: ssd.SSD, image_side: int, settings: DetectorSettings):
+        self.model, self.side, self.s = model, int(image_side), settings
+        self.priors = ssd.priors_for(model, self.side)
+        self.tx = settings.transform()
+        self._epoch = jax.jit(self._epoch_impl, static_argnames=("steps",))
+
+    def init_state(self, seed: int) -> dict:
+        variables = self.model.init(jax.random.key(seed), jnp.zeros((1, self.side, self.side, 3)))
+        return {
+            "variables": variables,
+            "opt_state": self.tx.init(variables["params"]),
+            "epoch": jnp.zeros((), jnp.int32),
+            "losses": jnp.zeros((self.s.epochs,), jnp.float32),
+        }
+
+    def _epoch_impl(self, variables, opt_state, key, data: Dataset, steps: int):
+        B = self.s.batch_size
+        match = jax.vmap(lambda b, lab, v: boxes.match(b, lab, v, self.priors))
+
+        def step(carry, xs):
+            variables, opt_state = carry
+            ids, k = xs
+            imgs, bx = data.images[ids], data.boxes[ids]
+            if self.s.flip:  # x -> 1 - x for a random half of the batch
+                flip = jax.random.bernoulli(k, 0.5, (B,))
+                imgs = jnp.where(flip[:, None, None, None], imgs[:, :, ::-1], imgs)
+                flipped = jnp.stack([1 - bx[..., 2], bx[..., 1], 1 - bx[..., 0], bx[..., 3]], -1)
+                bx = jnp.where(flip[:, None, None], flipped, bx)
+            m = match(bx, data.labels[ids], data.valid[ids])
+
+            def f(params):
+                (off, logits), new = self.model.apply(
+                    {**variables, "params": params}, imgs, train=True, mutable=["batch_stats"]
+                )
+                out = ssd.loss(off, logits, m.labels, m.targets, self.s.box_weight)
+                return out.total, new
+
+            (value, new), grads = jax.value_and_grad(f, has_aux=True)(variables["params"])
+            updates, opt_state = self.tx.update(grads, opt_state, variables["params"])
+            params = optax.apply_updates(variables["params"], updates)
+            return ({**variables, **new, "params": params}, opt_state), value
+
+        k_perm, k_flip = jax.random.split(key)
+        perm = jax.random.permutation(k_perm, data.images.shape[0])[: steps * B]
+        xs = (perm.reshape(steps, B), jax.random.split(k_flip, steps))
+        (variables, opt_state), losses = jax.lax.scan(step, (variables, opt_state), xs)
+        return variables, opt_state, jnp.mean(losses)
+
+    def fit(self, seed: int, data: Dataset, *, checkpoint_dir=None, progress: bool = True,
+            on_epoch_end=None) -> tuple[dict, np.ndarray]:  # fmt: skip
+        """Train from scratch or resume from ``checkpoint_dir``; returns (variables, the mean
+        training loss of each epoch (epochs,)). ``on_epoch_end(epoch)`` runs after any
+        checkpoint of that (1-based) epoch."""
+        from tqdm import tqdm
+
+        data = check_dataset(data, self.model.num_classes)
+        if data.images.shape[1] != self.side:
+            raise ValueError(f"images must be {self.side} px square, got {data.images.shape[1]}")
+        steps = len(data.images) // self.s.batch_size
+        if steps < 1:
+            raise ValueError(
+                f"batch_size {self.s.batch_size} is larger than the dataset ({len(data.images)})"
+            )
+        state, start, mngr = self.init_state(seed), 0, None
+        if checkpoint_dir is not None:
+            import orbax.checkpoint as ocp
+
+            mngr = ocp.CheckpointManager(
+                os.path.abspath(checkpoint_dir),
+                options=ocp.CheckpointManagerOptions(
+                    max_to_keep=2, create=True, enable_async_checkpointing=False
+                ),
+            )
+            if mngr.latest_step() is not None:
+                state = mngr.restore(mngr.latest_step(), args=ocp.args.StandardRestore(state))
+                start = int(state["epoch"])
+        arrays = Dataset(*(jnp.asarray(x) for x in data))
+        variables, opt_state, losses = state["variables"], state["opt_state"], state["losses"]
+        base = jax.random.key(seed + 7_919)
+        bar = tqdm(range(start, self.s.epochs), desc=f"train detector seed {seed}",
+                   disable=not progress, initial=start, total=self.s.epochs)  # fmt: skip
+        for epoch in bar:
+            key = jax.random.fold_in(base, epoch)
+            variables, opt_state, loss = self._epoch(variables, opt_state, key, arrays, steps)
+            losses = losses.at[epoch].set(loss)
+            bar.set_postfix(loss=f"{float(loss):.3f}")
+            done = epoch + 1
+            if mngr is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
+                snapshot = {"variables": variables, "opt_state": opt_state,
+                            "epoch": jnp.asarray(done, jnp.int32), "losses": losses}  # fmt: skip
+                mngr.save(done, args=ocp.args.StandardSave(snapshot))
+                mngr.wait_until_finished()
+            if on_epoch_end is not None:
+                on_epoch_end(done)
+        return variables, np.asarray(losses)

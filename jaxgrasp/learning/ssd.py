@@ -1,0 +1,162 @@
+"""SSD detector of paper D on a small depthwise-separable backbone (flax.linen), its loss and its
+decoding to boxes.
+
+Paper D (Sec. 2.1) runs SSD on a MobileNet: ``k`` = 4 default boxes per cell of each feature
+map, 3 x 3 convolutions predicting, per default box, the offsets [dcx, dcy, dw, dh] and the
+class scores [c1..cN], default boxes matched to objects at IoU > 0.5, and the loss of its eq. 1,
+cross entropy of the classes plus the squared error of the box offsets over the matched boxes.
+Here the backbone is a MobileNet-style stack of depthwise-separable convolutions (no
+pretrained weights are reachable offline: it trains from scratch on our renders), with heads on
+three scales, and SSD's hard negative mining (the background boxes with the highest loss, three
+per positive) keeps the background from swamping the class term.
+
+Shapes: images (B, H, W, 3) float in [0, 1]; predictions (B, P, 4) offsets and (B, P, C + 1)
+class logits (class 0 = background), P = the number of default boxes
+(``boxes.default_boxes(model.feature_sizes(H), ...)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+from jaxgrasp.learning import boxes
+
+NEGATIVES_PER_POSITIVE = 3  # SSD's hard negative mining ratio
+
+
+class SeparableConv(nn.Module):
+    """Depthwise 3 x 3 convolution, batch norm, ReLU6, then pointwise 1 x 1 to ``features``."""
+
+    features: int
+    stride: int = 1
+
+    @nn.compact
+    def __call__(self, x, train: bool):
+        c = x.shape[-1]
+        x = nn.Conv(c, (3, 3), strides=self.stride, feature_group_count=c, use_bias=False)(x)
+        x = nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
+        x = nn.Conv(self.features, (1, 1), use_bias=False)(x)
+        return nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
+
+
+class SSD(nn.Module):
+    """SSD with a depthwise-separable backbone and heads on its last three scales.
+
+    Attributes:
+      num_classes: object classes (background excluded).
+      width: channels of the first layer; later stages double it up to 8x.
+      boxes_per_cell: default boxes per cell (paper D: 4), len(aspect_ratios) + 1.
+    """
+
+    num_classes: int
+    width: int = 16
+    boxes_per_cell: int = 4
+
+    # stride of the three feature maps the heads read, relative to the input
+    STRIDES = (8, 16, 32)
+
+    def feature_sizes(self, image_side: int) -> tuple[int, ...]:
+        """Sides of the head feature maps for a square input of ``image_side`` px."""
+        return tuple(-(-image_side // s) for s in self.STRIDES)
+
+    @nn.compact
+    def __call__(self, images: Float[Array, "B H W 3"], train: bool = False):
+        if images.ndim != 4 or images.shape[-1] != 3:
+            raise ValueError(f"images must be (B, H, W, 3), got {images.shape}")
+        w = self.width
+        x = nn.Conv(w, (3, 3), strides=2, use_bias=False)(images)  # /2
+        x = nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
+        x = SeparableConv(2 * w, 2)(x, train)  # /4
+        x = SeparableConv(2 * w)(x, train)
+        maps = []
+        for features in (4 * w, 8 * w, 8 * w):  # /8, /16, /32
+            x = SeparableConv(features, 2)(x, train)
+            x = SeparableConv(features)(x, train)
+            maps.append(x)
+        k, n = self.boxes_per_cell, self.num_classes + 1
+        offsets, logits = [], []
+        for m in maps:
+            B = m.shape[0]
+            offsets.append(nn.Conv(k * 4, (3, 3))(m).reshape(B, -1, 4))
+            logits.append(nn.Conv(k * n, (3, 3))(m).reshape(B, -1, n))
+        return jnp.concatenate(offsets, 1), jnp.concatenate(logits, 1)
+
+
+class Loss(NamedTuple):
+    """Paper D's eq. 1 terms, averaged over the positives of the batch."""
+
+    total: jax.Array
+    classes: jax.Array  # cross entropy of positives and mined negatives
+    boxes: jax.Array  # squared error of the positives' offsets
+    positives: jax.Array  # matched default boxes in the batch
+
+
+def loss(
+    offsets: Float[Array, "B P 4"],
+    logits: Float[Array, "B P C1"],
+    labels: Int[Array, "B P"],
+    targets: Float[Array, "B P 4"],
+    box_weight: float = 1.0,
+) -> Loss:
+    """Eq. 1: (cross entropy over positives and the hardest negatives + box_weight * squared
+    offset error over positives) / positives. ``labels`` / ``targets`` from ``boxes.match``."""
+    positive = labels > 0
+    ce = -jnp.take_along_axis(jax.nn.log_softmax(logits), labels[..., None], -1)[..., 0]
+    # hard negative mining per image: the NEGATIVES_PER_POSITIVE * n_pos background boxes of
+    # highest loss (a rank below that count, by a double argsort)
+    n_pos = jnp.sum(positive, axis=1, keepdims=True)
+    neg_ce = jnp.where(positive, -jnp.inf, ce)
+    rank = jnp.argsort(jnp.argsort(-neg_ce, axis=1), axis=1)
+    negative = ~positive & (rank < NEGATIVES_PER_POSITIVE * jnp.maximum(n_pos, 1))
+    denom = jnp.maximum(jnp.sum(positive), 1).astype(offsets.dtype)
+    cls = jnp.sum(jnp.where(positive | negative, ce, 0.0)) / denom
+    sq = jnp.sum(jnp.where(positive[..., None], (offsets - targets) ** 2, 0.0)) / denom
+    return Loss(cls + box_weight * sq, cls, sq, jnp.sum(positive))
+
+
+class Detections(NamedTuple):
+    """Decoded detections of a batch, K per image, best first."""
+
+    boxes: Float[Array, "B K 4"]  # corners, image fractions
+    scores: Float[Array, "B K"]
+    classes: Int[Array, "B K"]  # 0-based object class
+    valid: Bool[Array, "B K"]
+
+
+def decode_detections(
+    offsets: Float[Array, "B P 4"],
+    logits: Float[Array, "B P C1"],
+    priors_cxcywh: Float[Array, "P 4"],
+    score_threshold: float = 0.3,
+    iou_threshold: float = 0.45,
+    max_out: int = 50,
+    candidates: int = 400,
+) -> Detections:
+    """Boxes, scores and classes after class-wise NMS: per default box its best object class
+    and that class's softmax probability; the top ``candidates`` of them go through NMS."""
+    probs = jax.nn.softmax(logits)[..., 1:]
+    cls = jnp.argmax(probs, -1)
+    score = jnp.max(probs, -1)
+    xyxy = boxes.decode(offsets, priors_cxcywh[None])
+
+    def one(b, s, c):
+        top_s, top_i = jax.lax.top_k(s, min(candidates, s.shape[0]))
+        kept = boxes.batched_nms(b[top_i], top_s, c[top_i], iou_threshold, max_out,
+                                 score_threshold)  # fmt: skip
+        idx = top_i[jnp.maximum(kept.index, 0)]
+        return b[idx], jnp.where(kept.valid, s[idx], 0.0), c[idx], kept.valid
+
+    return Detections(*jax.vmap(one)(xyxy, score, cls))
+
+
+def priors_for(model: SSD, image_side: int, scales: Sequence[float] = (0.1, 0.25, 0.5)):
+    """The default boxes (P, 4) of ``model`` at a square input of ``image_side`` px: one scale
+    per head, aspect ratios 1, 2 and 1/2 plus the in-between square (k = 4)."""
+    ratios = (1.0, 2.0, 0.5)[: model.boxes_per_cell - 1]
+    return jnp.asarray(boxes.default_boxes(model.feature_sizes(image_side), scales, ratios))

@@ -1,0 +1,192 @@
+"""Detection datasets rendered from paper A's cluttered tray, with domain randomisation, written
+as PNG images and COCO JSON (boxes and instance masks from the renderer's segmentation).
+
+The action-learning cell paints each class its own hue, which a colour threshold can read; a
+learned detector trained on such images could learn the hue and ignore the shape. Here each
+object's colour is drawn independently of its class, so the class must come from the shape.
+Per image (all from one seed, so a dataset is reproducible):
+
+* objects: a random subset of the ten classes dropped into the tray (``ClutterCell.reset``);
+* colours: hue, saturation and value per object from ``Randomisation``'s ranges, the tray's
+  grey level too;
+* lighting: the key light's direction (tilt from vertical, azimuth) and intensity, a colour tint;
+* camera: a look-down pose above the tray with jitter of position, height and yaw;
+* sensor: Gaussian noise and blur.
+
+``SHIFTED`` draws colours, lighting and tray shades outside ``TRAINING``'s ranges: the test of
+generalisation the issue asks for.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import dataclasses
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from jaxgrasp.sim import scene as scene_lib
+from jaxgrasp.sim.clutter import ClutterCell
+from jaxgrasp.sim.clutter_objects import CLASS_NAMES
+
+
+@dataclasses.dataclass(frozen=True)
+class Randomisation:
+    """Ranges (lo, hi) drawn uniformly per image or per object. Hues [deg] may wrap (lo > hi:
+    the band through 360); intensities multiply the scene's light; noise in 8-bit levels; blur
+    sigma [px]; jitters [m] and [rad]."""
+
+    hue_deg: tuple = (0.0, 300.0)
+    saturation: tuple = (0.25, 1.0)
+    value: tuple = (0.35, 1.0)
+    tray_grey: tuple = (0.08, 0.45)
+    light_scale: tuple = (0.6, 1.1)
+    light_tilt_deg: tuple = (0.0, 35.0)
+    light_tint: float = 0.1  # each light channel scaled by 1 +- this
+    noise_std: tuple = (0.0, 4.0)
+    blur_sigma_px: tuple = (0.0, 0.8)
+    camera_xy_m: float = 0.02
+    camera_height_m: tuple = (0.36, 0.44)
+    camera_yaw_rad: float = np.pi
+    objects: tuple = (3, 8)  # objects per image (inclusive)
+
+
+TRAINING = Randomisation()
+SHIFTED = Randomisation(
+    hue_deg=(300.0, 360.0),
+    saturation=(0.1, 0.3),
+    value=(0.2, 0.45),
+    tray_grey=(0.55, 0.85),
+    light_scale=(1.15, 1.5),
+    light_tilt_deg=(35.0, 55.0),
+    light_tint=0.25,
+    noise_std=(4.0, 8.0),
+    blur_sigma_px=(0.8, 1.5),
+)
+
+
+def _uniform(rng, lo_hi):
+    lo, hi = lo_hi
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+class TrayRenderer:
+    """Renders randomised tray images with their instance annotations.
+
+    Args:
+      min_visible_px: objects with fewer visible pixels are not annotated (hidden ones).
+    """
+
+    def __init__(self, min_visible_px: int = 40):
+        self.cell = ClutterCell()
+        m = self.cell.model
+        self.min_visible_px = int(min_visible_px)
+        self._mat = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, f"obj{i}_mat")
+            for i in range(len(CLASS_NAMES))
+        ]
+        self._geom_object = np.full(m.ngeom + 1, -1, np.int64)  # geom id -> object index
+        for g in range(m.ngeom):
+            name = m.body(m.geom_bodyid[g]).name
+            if name.startswith("obj"):
+                self._geom_object[g] = int(name[3:])
+        self._key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_LIGHT, "key")
+        self._light0 = (m.light_diffuse.copy(),)
+        self._tray_mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, "tray_mat")
+
+    def _randomise_look(self, rng: np.random.Generator, r: Randomisation) -> None:
+        m = self.cell.model
+        lo, hi = r.hue_deg
+        band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
+        for i in self.cell.active:
+            h = _uniform(rng, band) % 360.0
+            sat, val = _uniform(rng, r.saturation), _uniform(rng, r.value)
+            rgb = colorsys.hsv_to_rgb(h / 360.0, sat, val)
+            m.mat_rgba[self._mat[i], :3] = rgb
+        m.mat_rgba[self._tray_mat, :3] = _uniform(rng, r.tray_grey)
+        diffuse = self._light0[0]
+        scale = _uniform(rng, r.light_scale)
+        tint = 1.0 + rng.uniform(-r.light_tint, r.light_tint, 3)
+        m.light_diffuse[:] = diffuse * scale * tint
+        tilt = np.deg2rad(_uniform(rng, r.light_tilt_deg))
+        az = rng.uniform(-np.pi, np.pi)
+        d = np.array([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)])
+        m.light_dir[self._key] = d
+        m.light_pos[self._key] = np.array([*self.cell.cfg.tray_center, 0.0]) - 1.6 * d
+
+    def sample(self, rng: np.random.Generator, r: Randomisation = TRAINING) -> tuple:
+        """One image: (rgb (480, 640, 3) uint8, [annotation dicts without ids]) where each
+        annotation has category (class name), bbox [x, y, w, h] px, area and a (H, W) bool
+        mask of the object's visible pixels."""
+        lo, hi = r.objects
+        self.cell.reset(rng, int(rng.integers(lo, hi + 1)))
+        self._randomise_look(rng, r)
+        cx, cy = self.cell.cfg.tray_center
+        xy = np.array([cx, cy]) + rng.uniform(-r.camera_xy_m, r.camera_xy_m, 2)
+        T = scene_lib.look_down_pose(
+            xy, _uniform(rng, r.camera_height_m), rng.uniform(-r.camera_yaw_rad, r.camera_yaw_rad)
+        )
+        q = scene_lib.q_for_camera_pose(self.cell.chain, T, self.cell.T_flange_cam)
+        frame = self.cell.render(q)
+        rgb = frame.rgb.astype(np.float32)
+        sigma = _uniform(rng, r.blur_sigma_px)
+        if sigma > 0.05:
+            rgb = cv2.GaussianBlur(rgb, (0, 0), sigma)
+        rgb += rng.normal(0.0, _uniform(rng, r.noise_std), rgb.shape)
+        rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        owner = self._geom_object[frame.segmentation]  # -1 where no object (seg -1 -> last)
+        anns = []
+        for i in self.cell.active:
+            mask = owner == i
+            n = int(mask.sum())
+            if n < self.min_visible_px:
+                continue
+            ys, xs = np.nonzero(mask)
+            x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+            anns.append(dict(category=CLASS_NAMES[i], bbox=[int(x0), int(y0), int(x1 - x0),
+                             int(y1 - y0)], area=n, mask=mask))  # fmt: skip
+        return rgb, anns
+
+    def close(self) -> None:
+        self.cell.close()
+
+
+def write_dataset(
+    out_dir: str | Path,
+    n_images: int,
+    *,
+    seed: int,
+    randomisation: Randomisation = TRAINING,
+    progress: bool = True,
+) -> Path:
+    """Render ``n_images`` into ``out_dir``/images/*.png and ``out_dir``/annotations.json (COCO,
+    masks as RLE); returns the JSON's path."""
+    from jaxgrasp.perception import coco
+
+    if int(n_images) < 1:
+        raise ValueError(f"n_images must be >= 1, got {n_images}")
+    out = Path(out_dir)
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    cats = [{"id": k + 1, "name": n} for k, n in enumerate(CLASS_NAMES)]
+    cat_id = {c["name"]: c["id"] for c in cats}
+    images, annotations = [], []
+    renderer = TrayRenderer()
+    try:
+        for k in tqdm(range(int(n_images)), desc=f"render {out.name}", disable=not progress):
+            rgb, anns = renderer.sample(rng, randomisation)
+            name = f"images/{k:05d}.png"
+            cv2.imwrite(str(out / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            images.append(dict(id=k + 1, file_name=name, width=rgb.shape[1], height=rgb.shape[0]))
+            for a in anns:
+                annotations.append(dict(id=len(annotations) + 1, image_id=k + 1,
+                                        category_id=cat_id[a["category"]], bbox=a["bbox"],
+                                        area=a["area"], iscrowd=0,
+                                        segmentation=coco.mask_to_rle(a["mask"])))  # fmt: skip
+    finally:
+        renderer.close()
+    data = dict(images=images, annotations=annotations, categories=cats)
+    return coco.write_dataset(data, out / "annotations.json")

@@ -1,0 +1,58 @@
+"""Rendered detection datasets: annotations from the segmentation, colours drawn independently of
+the class, a COCO file that validates, reproducible from the seed."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from jaxgrasp.perception import coco
+from jaxgrasp.sim import detection_data as dd
+from jaxgrasp.sim.clutter_objects import CLASS_NAMES, CLASSES
+from jaxgrasp.sim.scene import egl_available
+
+EGL_OK, EGL_WHY = egl_available()
+needs_egl = pytest.mark.skipif(not EGL_OK, reason=f"no offscreen OpenGL (EGL) here: {EGL_WHY}")
+
+
+@needs_egl
+def test_samples_annotations_and_colours():
+    r = dd.TrayRenderer()
+    try:
+        rng = np.random.default_rng(3)
+        rgb, anns = r.sample(rng)
+        m = r.cell.model
+        # each object's colour is its own draw, not its class's hue
+        for i in r.cell.active:
+            mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, f"obj{i}_mat")
+            assert not np.allclose(m.mat_rgba[mat, :3], CLASSES[CLASS_NAMES[i]].rgba[:3])
+        again, anns_again = dd.TrayRenderer().sample(np.random.default_rng(3))
+    finally:
+        r.close()
+    assert rgb.shape == (480, 640, 3) and rgb.dtype == np.uint8
+    assert len(anns) >= 2
+    for a in anns:
+        ys, xs = np.nonzero(a["mask"])
+        assert a["bbox"] == [xs.min(), ys.min(), xs.max() + 1 - xs.min(), ys.max() + 1 - ys.min()]
+        assert a["area"] == a["mask"].sum() and a["category"] in CLASS_NAMES
+    # masks of different objects never share a pixel
+    assert np.sum([a["mask"] for a in anns], axis=0).max() == 1
+    np.testing.assert_array_equal(rgb, again)  # the seed fixes the image
+    assert [a["bbox"] for a in anns] == [a["bbox"] for a in anns_again]
+
+
+def test_shifted_ranges_lie_outside_the_training_ones():
+    t, s = dd.TRAINING, dd.SHIFTED
+    for name in ("hue_deg", "tray_grey", "light_scale", "noise_std", "blur_sigma_px"):
+        (a0, a1), (b0, b1) = getattr(t, name), getattr(s, name)
+        assert a1 <= b0 or b1 <= a0, name
+
+
+@needs_egl
+def test_a_written_dataset_is_valid_coco(tmp_path):
+    path = dd.write_dataset(tmp_path / "d", 2, seed=5, progress=False)
+    data = coco.load_dataset(path)
+    assert len(data["images"]) == 2 and data["annotations"]
+    assert [c["name"] for c in data["categories"]] == list(CLASS_NAMES)
+    assert all((tmp_path / "d" / im["file_name"]).is_file() for im in data["images"])
+    with pytest.raises(ValueError, match="n_images"):
+        dd.write_dataset(tmp_path / "e", 0, seed=0)
