@@ -59,6 +59,7 @@ def test_decoding_returns_the_confident_boxes():
     np.testing.assert_allclose(sorted(got.tolist()), sorted(want.tolist()), atol=1e-6)
 
 
+@pytest.mark.slow  # 300 Adam steps: ~40 s on 2 cores
 def test_a_tiny_training_run_finds_the_objects():
     """Synthetic images (a bright square and a bright bar on noise): the loss falls and the
     trained model finds both objects of a new image at IoU > 0.5."""
