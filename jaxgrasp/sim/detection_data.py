@@ -94,7 +94,7 @@ class TrayRenderer:
             if name.startswith("obj"):
                 self._geom_object[g] = int(name[3:])
         self._key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_LIGHT, "key")
-        self._light0 = (m.light_diffuse.copy(),)
+        self._diffuse0 = m.light_diffuse.copy()  # the scene's lights, scaled per image
         self._tray_mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, "tray_mat")
 
     def _randomise_look(self, rng: np.random.Generator, r: Randomisation) -> None:
@@ -107,7 +107,7 @@ class TrayRenderer:
             rgb = colorsys.hsv_to_rgb(h / 360.0, sat, val)
             m.mat_rgba[self._mat[i], :3] = rgb
         m.mat_rgba[self._tray_mat, :3] = _uniform(rng, r.tray_grey)
-        diffuse = self._light0[0]
+        diffuse = self._diffuse0
         scale = _uniform(rng, r.light_scale)
         tint = 1.0 + rng.uniform(-r.light_tint, r.light_tint, 3)
         m.light_diffuse[:] = diffuse * scale * tint
