@@ -47,6 +47,33 @@ def test_a_known_imperfect_set():
     assert coco.evaluate(data, []).map == 0.0
 
 
+def test_table4_columns_count_by_hand():
+    """Two images. cube: image 1 has two cubes, one hit at 0.9, one hit at 0.5 (below the
+    threshold 0.85: a miss), a false positive at 0.95; image 2 has no cube and no cube
+    detection (a true negative). ring: image 1's ring hit at 0.87; image 2 a confident ring
+    detection where there is none (FP)."""
+    data = _dataset()
+    data["images"].append({"id": 2, "file_name": "b.png", "width": 100, "height": 100})
+    dets = [
+        {"image_id": 1, "category_id": 1, "bbox": [10, 10, 20, 20], "score": 0.9},
+        {"image_id": 1, "category_id": 1, "bbox": [51, 50, 20, 20], "score": 0.5},
+        {"image_id": 1, "category_id": 1, "bbox": [80, 0, 10, 10], "score": 0.95},
+        {"image_id": 1, "category_id": 2, "bbox": [5, 60, 30, 30], "score": 0.87},
+        {"image_id": 2, "category_id": 2, "bbox": [5, 60, 30, 30], "score": 0.99},
+    ]
+    c = coco.evaluate(data, dets, confidence=0.85).per_class
+    cube, ring = c["cube"], c["ring"]
+    assert (cube["tp"], cube["fp"], cube["fn"], cube["tn"]) == (1, 1, 1, 1)
+    assert cube["conf"] == pytest.approx(0.9)
+    assert cube["prec"] == pytest.approx(0.5) and cube["rec"] == pytest.approx(0.5)
+    assert cube["acc"] == pytest.approx(2 / 4) and cube["f1"] == pytest.approx(0.5)
+    assert (ring["tp"], ring["fp"], ring["fn"], ring["tn"]) == (1, 1, 0, 0)
+    assert ring["prec"] == pytest.approx(0.5) and ring["rec"] == pytest.approx(1.0)
+    assert ring["f1"] == pytest.approx(2 / 3)
+    none = coco.evaluate(data, [], confidence=0.85).per_class["cube"]
+    assert (none["tp"], none["fn"], none["tn"]) == (0, 2, 1) and none["rec"] == 0.0
+
+
 def test_rle_masks_and_the_file_round_trip(tmp_path):
     mask = np.zeros((100, 100), bool)
     mask[10:30, 10:30] = True

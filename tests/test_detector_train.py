@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp.learning import detector_train as dt
-from jaxgrasp.learning import ssd
+from jaxgrasp.learning import ssd, yolo
 
 
 def _data(n=8, side=32, seed=0):
@@ -25,10 +25,20 @@ class _Killed(Exception):
     pass
 
 
-def test_a_killed_run_resumes_to_the_same_parameters(tmp_path):
-    model = ssd.SSD(num_classes=1, width=4)
-    s = dt.DetectorSettings(epochs=4, batch_size=4, checkpoint_every=1, optimiser="sgdm")
-    trainer = dt.DetectorTrainer(model, 32, s)
+def _specs():
+    yolo_model = yolo.YOLO(num_classes=1, anchors_per_cell=1, head_strides=(16, 8), width=4)
+    anchors = np.array([[[0.4, 0.4]], [[0.2, 0.2]]], np.float32)
+    return {
+        "ssd": ssd.SSDSpec(ssd.SSD(num_classes=1, width=4), 32),
+        "yolo": yolo.YOLOSpec(yolo_model, 32, anchors, class_weights=np.array([1.0])),
+    }
+
+
+@pytest.mark.parametrize("kind", ["ssd", "yolo"])
+def test_a_killed_run_resumes_to_the_same_parameters(tmp_path, kind):
+    s = dt.DetectorSettings(epochs=4, batch_size=4, checkpoint_every=1, optimiser="sgdm",
+                            learning_rate=0.01)  # fmt: skip
+    trainer = dt.DetectorTrainer(_specs()[kind], s)
     full, losses = trainer.fit(0, _data(), progress=False)
 
     def kill(epoch):
@@ -64,7 +74,6 @@ def test_bad_settings_are_refused():
         dt.DetectorSettings(optimiser="lbfgs")
     with pytest.raises(ValueError, match="learning_rate"):
         dt.DetectorSettings(learning_rate=0.0)
-    trainer = dt.DetectorTrainer(ssd.SSD(num_classes=1, width=4), 32, dt.DetectorSettings(
-        batch_size=64))  # fmt: skip
+    trainer = dt.DetectorTrainer(_specs()["ssd"], dt.DetectorSettings(batch_size=64))
     with pytest.raises(ValueError, match="batch_size 64 is larger"):
         trainer.fit(0, _data(), progress=False)

@@ -58,7 +58,8 @@ def test_images_outside_the_dataset_folder_are_refused(tmp_path):
 def test_detect_returns_detections_in_pixels():
     model = ssd.SSD(num_classes=2, width=4)
     variables = model.init(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
-    det = ld.LearnedDetector(model, variables, ["a", "b"], 64, score_threshold=0.0, max_out=5)
+    spec = ssd.SSDSpec(model, 64)
+    det = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5)
     rgb = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     out = det.detect(rgb)
     assert 1 <= len(out) <= 5
@@ -70,4 +71,6 @@ def test_detect_returns_detections_in_pixels():
     with pytest.raises(ValueError, match="rgb must be uint8"):
         det.detect(rgb.astype(np.float32))
     with pytest.raises(ValueError, match="class_names"):
-        ld.LearnedDetector(model, variables, ["a"], 64)
+        ld.LearnedDetector(spec, variables, ["a"])
+    batch = det.detect_batch(np.stack([rgb, rgb[::-1]]))
+    assert len(batch) == 2 and [d.bbox for d in batch[0]] == [d.bbox for d in out]

@@ -1,4 +1,4 @@
-"""The learned detector at the pipelines' boundary: a trained ``ssd.SSD`` as a ``Detector``
+"""The learned detector at the pipelines' boundary: a trained SSD or YOLO as a ``Detector``
 (``detect(rgb) -> [Detection]``, as the colour detector), and a COCO dataset on disk read into
 the in-memory arrays ``detector_train`` trains on.
 
@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgrasp.learning import detector_train, ssd
+from jaxgrasp.learning import detector_train
 from jaxgrasp.perception import checks, coco
 from jaxgrasp.perception.detect import Detection
 
@@ -62,55 +62,66 @@ def load_training_arrays(
 
 
 class LearnedDetector:
-    """A trained SSD as a ``Detector``.
+    """A trained detector as a ``Detector``.
 
     Args:
-      model, variables: the network and its trained variables.
+      spec: the network at its input side (``ssd.SSDSpec`` or ``yolo.YOLOSpec``, as trained).
+      variables: its trained variables.
       class_names: label of each class index.
-      image_side: the network's input side [px] (as trained).
-      score_threshold, iou_threshold, max_out: decoding (``ssd.decode_detections``).
+      score_threshold, iou_threshold, max_out: decoding (the spec's ``decode``).
 
     ``detect(rgb)`` takes a (H, W, 3) uint8 RGB image and returns the detections above the
-    threshold, best first, each with its box in pixels and a box-shaped mask (SSD gives no
-    outline).
+    threshold, best first, each with its box in pixels and a box-shaped mask (the box detectors
+    give no outline). ``detect_batch`` takes (B, H, W, 3) and returns one list per image.
     """
 
     def __init__(
         self,
-        model: ssd.SSD,
+        spec: detector_train.Spec,
         variables,
         class_names: Sequence[str],
-        image_side: int,
         *,
         score_threshold: float = 0.5,
         iou_threshold: float = 0.45,
         max_out: int = 50,
     ):
-        if len(class_names) != model.num_classes:
+        if len(class_names) != spec.num_classes:
             raise ValueError(
-                f"class_names must name the model's {model.num_classes} classes, got "
+                f"class_names must name the model's {spec.num_classes} classes, got "
                 f"{len(class_names)}"
             )
-        self.class_names, self.side = list(class_names), int(image_side)
-        priors = ssd.priors_for(model, self.side)
+        self.spec, self.class_names = spec, list(class_names)
+        self.side = int(spec.image_side)
 
         def forward(variables, x):
-            off, logits = model.apply(variables, x)
-            return ssd.decode_detections(off, logits, priors, score_threshold, iou_threshold,
-                                         max_out)  # fmt: skip
+            return spec.decode(spec.model.apply(variables, x), score_threshold, iou_threshold,
+                               max_out)  # fmt: skip
 
         self._variables = variables
         self._forward = jax.jit(forward)
 
     def detect(self, rgb: np.ndarray) -> list[Detection]:
         rgb = checks.image(rgb, "rgb", channels=(3,))
-        H, W = rgb.shape[:2]
-        x = cv2.resize(rgb, (self.side, self.side), interpolation=cv2.INTER_AREA)
-        det = self._forward(self._variables, jnp.asarray(x[None], jnp.float32) / 255.0)
+        return self.detect_batch(rgb[None])[0]
+
+    def detect_batch(self, rgb: np.ndarray) -> list[list[Detection]]:
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 4 or rgb.shape[0] < 1:
+            raise ValueError(f"rgb must be (B, H, W, 3) with B >= 1, got {rgb.shape}")
+        for im in rgb[:1]:
+            checks.image(im, "rgb", channels=(3,))
+        H, W = rgb.shape[1:3]
+        x = np.stack([cv2.resize(im, (self.side, self.side), interpolation=cv2.INTER_AREA)
+                      for im in rgb])  # fmt: skip
+        det = self._forward(self._variables, jnp.asarray(x, jnp.float32) / 255.0)
+        boxes, scores = np.asarray(det.boxes), np.asarray(det.scores)
+        classes, valid = np.asarray(det.classes), np.asarray(det.valid)
+        return [self._to_detections(b[v], s[v], c[v], H, W)
+                for b, s, c, v in zip(boxes, scores, classes, valid, strict=True)]  # fmt: skip
+
+    def _to_detections(self, boxes, scores, classes, H: int, W: int) -> list[Detection]:
         out = []
-        boxes, scores = np.asarray(det.boxes[0]), np.asarray(det.scores[0])
-        classes, valid = np.asarray(det.classes[0]), np.asarray(det.valid[0])
-        for b, s, c in zip(boxes[valid], scores[valid], classes[valid], strict=True):
+        for b, s, c in zip(boxes, scores, classes, strict=True):
             x0, x1 = (np.clip(b[[0, 2]], 0.0, 1.0) * W).round().astype(int)
             y0, y1 = (np.clip(b[[1, 3]], 0.0, 1.0) * H).round().astype(int)
             if x1 <= x0 or y1 <= y0:

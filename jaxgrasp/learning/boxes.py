@@ -220,3 +220,33 @@ def batched_nms(
     extent = jnp.max(jnp.abs(jnp.where(jnp.isfinite(boxes_xyxy), boxes_xyxy, 0.0))) * 2.0 + 1.0
     shifted = boxes_xyxy + (classes.astype(boxes_xyxy.dtype) * extent)[:, None]
     return nms(shifted, scores, iou_threshold, max_out, score_threshold)
+
+
+class Detections(NamedTuple):
+    """Detections of a batch, K per image, best first (a learned detector's decoded output)."""
+
+    boxes: Float[Array, "B K 4"]  # corners, image fractions
+    scores: Float[Array, "B K"]
+    classes: Int[Array, "B K"]  # 0-based object class
+    valid: Bool[Array, "B K"]
+
+
+def select(
+    boxes_xyxy: Float[Array, "B P 4"],
+    scores: Float[Array, "B P"],
+    classes: Int[Array, "B P"],
+    score_threshold: float = 0.3,
+    iou_threshold: float = 0.45,
+    max_out: int = 50,
+    candidates: int = 400,
+) -> Detections:
+    """Per image, the top ``candidates`` predictions by score through class-wise NMS
+    (``batched_nms``): the detections a detector reports."""
+
+    def one(b, s, c):
+        top_s, top_i = jax.lax.top_k(s, min(candidates, s.shape[0]))
+        kept = batched_nms(b[top_i], top_s, c[top_i], iou_threshold, max_out, score_threshold)
+        idx = top_i[jnp.maximum(kept.index, 0)]
+        return b[idx], jnp.where(kept.valid, s[idx], 0.0), c[idx], kept.valid
+
+    return Detections(*jax.vmap(one)(boxes_xyxy, scores, classes))

@@ -1,11 +1,16 @@
-"""Training of the learned detectors (``ssd.SSD``): optax, one jitted epoch, orbax checkpoints
-and resume, as ``train.py`` does for the IK MLP.
+"""Training of the learned detectors (a spec: ``ssd.SSDSpec`` or ``yolo.YOLOSpec``): optax,
+jitted steps, orbax checkpoints and resume, as ``train.py`` does for the IK MLP.
 
 The training set is held in memory as arrays: images (N, S, S, 3) float in [0, 1] (square,
 ``image_side`` = S) and ground truth padded to M boxes per image (boxes (N, M, 4) corners in
-image fractions, labels (N, M) 0-based classes, valid (N, M)). One epoch is one ``lax.scan``
-over minibatches in a permutation drawn from (seed, epoch), with random horizontal flips, so a
-run resumed from its checkpoint ends with exactly the parameters of an uninterrupted one.
+image fractions, labels (N, M) 0-based classes, valid (N, M)). An epoch visits the minibatches
+of a permutation drawn from (seed, epoch), with random horizontal flips, so a run resumed from
+its checkpoint ends with exactly the parameters of an uninterrupted one.
+
+Each minibatch is one jitted step dispatched from Python (asynchronously: nothing is read back
+inside an epoch). A ``lax.scan`` over the steps would be one call per epoch, but XLA:CPU runs
+the convolutions of a loop body about 3x slower than the same step on its own (0.82 s against
+0.26 s for a batch of 16 at 160 px, 2 cores).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgrasp.learning import boxes, ssd
+from jaxgrasp.learning import ssd, yolo
 
 OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
 
@@ -27,7 +32,7 @@ OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
 @dataclasses.dataclass(frozen=True)
 class DetectorSettings:
     """Optimisation settings: epochs, minibatch size, learning rate (paper A: SGDM, lr 0.001,
-    batch 16, 30 epochs), the optimiser, checkpoint interval [epochs], box-loss weight."""
+    batch 16, 30 epochs), the optimiser, checkpoint interval [epochs], flips."""
 
     epochs: int = 30
     batch_size: int = 16
@@ -35,7 +40,6 @@ class DetectorSettings:
     optimiser: str = "adam"
     momentum: float = 0.9  # SGDM
     checkpoint_every: int = 5
-    box_weight: float = 1.0
     flip: bool = True  # random horizontal flips
 
     def __post_init__(self):
@@ -86,14 +90,17 @@ def check_dataset(d: Dataset, num_classes: int) -> Dataset:
                    v.astype(bool))  # fmt: skip
 
 
-class DetectorTrainer:
-    """Compiles one epoch for a (model, image side, settings); ``fit`` trains or resumes."""
+Spec = ssd.SSDSpec | yolo.YOLOSpec
 
-    def __init__(self, model: ssd.SSD, image_side: int, settings: DetectorSettings):
-        self.model, self.side, self.s = model, int(image_side), settings
-        self.priors = ssd.priors_for(model, self.side)
+
+class DetectorTrainer:
+    """Compiles the training step of a (spec, settings); ``fit`` trains or resumes."""
+
+    def __init__(self, spec: Spec, settings: DetectorSettings):
+        self.spec, self.s = spec, settings
+        self.model, self.side = spec.model, int(spec.image_side)
         self.tx = settings.transform()
-        self._epoch = jax.jit(self._epoch_impl, static_argnames=("steps",))
+        self._step = jax.jit(self._step_impl, donate_argnums=(0, 1))
 
     def init_state(self, seed: int) -> dict:
         variables = self.model.init(jax.random.key(seed), jnp.zeros((1, self.side, self.side, 3)))
@@ -104,38 +111,37 @@ class DetectorTrainer:
             "losses": jnp.zeros((self.s.epochs,), jnp.float32),
         }
 
-    def _epoch_impl(self, variables, opt_state, key, data: Dataset, steps: int):
+    def _step_impl(self, variables, opt_state, data: Dataset, ids, key):
+        imgs, bx = data.images[ids], data.boxes[ids]
+        if self.s.flip:  # x -> 1 - x for a random half of the batch
+            flip = jax.random.bernoulli(key, 0.5, (ids.shape[0],))
+            imgs = jnp.where(flip[:, None, None, None], imgs[:, :, ::-1], imgs)
+            flipped = jnp.stack([1 - bx[..., 2], bx[..., 1], 1 - bx[..., 0], bx[..., 3]], -1)
+            bx = jnp.where(flip[:, None, None], flipped, bx)
+        assigned = self.spec.assign(bx, data.labels[ids], data.valid[ids])
+
+        def f(params):
+            outputs, new = self.model.apply(
+                {**variables, "params": params}, imgs, train=True, mutable=["batch_stats"]
+            )
+            return self.spec.loss(outputs, assigned).total, new
+
+        (value, new), grads = jax.value_and_grad(f, has_aux=True)(variables["params"])
+        updates, opt_state = self.tx.update(grads, opt_state, variables["params"])
+        params = optax.apply_updates(variables["params"], updates)
+        return {**variables, **new, "params": params}, opt_state, value
+
+    def _epoch(self, variables, opt_state, key, data: Dataset, steps: int):
         B = self.s.batch_size
-        match = jax.vmap(lambda b, lab, v: boxes.match(b, lab, v, self.priors))
-
-        def step(carry, xs):
-            variables, opt_state = carry
-            ids, k = xs
-            imgs, bx = data.images[ids], data.boxes[ids]
-            if self.s.flip:  # x -> 1 - x for a random half of the batch
-                flip = jax.random.bernoulli(k, 0.5, (B,))
-                imgs = jnp.where(flip[:, None, None, None], imgs[:, :, ::-1], imgs)
-                flipped = jnp.stack([1 - bx[..., 2], bx[..., 1], 1 - bx[..., 0], bx[..., 3]], -1)
-                bx = jnp.where(flip[:, None, None], flipped, bx)
-            m = match(bx, data.labels[ids], data.valid[ids])
-
-            def f(params):
-                (off, logits), new = self.model.apply(
-                    {**variables, "params": params}, imgs, train=True, mutable=["batch_stats"]
-                )
-                out = ssd.loss(off, logits, m.labels, m.targets, self.s.box_weight)
-                return out.total, new
-
-            (value, new), grads = jax.value_and_grad(f, has_aux=True)(variables["params"])
-            updates, opt_state = self.tx.update(grads, opt_state, variables["params"])
-            params = optax.apply_updates(variables["params"], updates)
-            return ({**variables, **new, "params": params}, opt_state), value
-
         k_perm, k_flip = jax.random.split(key)
-        perm = jax.random.permutation(k_perm, data.images.shape[0])[: steps * B]
-        xs = (perm.reshape(steps, B), jax.random.split(k_flip, steps))
-        (variables, opt_state), losses = jax.lax.scan(step, (variables, opt_state), xs)
-        return variables, opt_state, jnp.mean(losses)
+        perm = jax.random.permutation(k_perm, data.images.shape[0])[: steps * B].reshape(steps, B)
+        flip_keys = jax.random.split(k_flip, steps)
+        total = jnp.zeros((), jnp.float32)
+        for i in range(steps):
+            variables, opt_state, value = self._step(variables, opt_state, data, perm[i],
+                                                     flip_keys[i])  # fmt: skip
+            total = total + value
+        return variables, opt_state, total / steps
 
     def fit(self, seed: int, data: Dataset, *, checkpoint_dir=None, progress: bool = True,
             on_epoch_end=None) -> tuple[dict, np.ndarray]:  # fmt: skip
@@ -144,7 +150,7 @@ class DetectorTrainer:
         checkpoint of that (1-based) epoch."""
         from tqdm import tqdm
 
-        data = check_dataset(data, self.model.num_classes)
+        data = check_dataset(data, self.spec.num_classes)
         if data.images.shape[1] != self.side:
             raise ValueError(f"images must be {self.side} px square, got {data.images.shape[1]}")
         steps = len(data.images) // self.s.batch_size

@@ -17,32 +17,19 @@ class logits (class 0 = background), P = the number of default boxes
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from jaxgrasp.learning import boxes
+from jaxgrasp.learning import backbone, boxes
 
 NEGATIVES_PER_POSITIVE = 3  # SSD's hard negative mining ratio
-
-
-class SeparableConv(nn.Module):
-    """Depthwise 3 x 3 convolution, batch norm, ReLU6, then pointwise 1 x 1 to ``features``."""
-
-    features: int
-    stride: int = 1
-
-    @nn.compact
-    def __call__(self, x, train: bool):
-        c = x.shape[-1]
-        x = nn.Conv(c, (3, 3), strides=self.stride, feature_group_count=c, use_bias=False)(x)
-        x = nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
-        x = nn.Conv(self.features, (1, 1), use_bias=False)(x)
-        return nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
 
 
 class SSD(nn.Module):
@@ -59,7 +46,7 @@ class SSD(nn.Module):
     boxes_per_cell: int = 4
 
     # stride of the three feature maps the heads read, relative to the input
-    STRIDES = (8, 16, 32)
+    STRIDES = backbone.STRIDES
 
     def feature_sizes(self, image_side: int) -> tuple[int, ...]:
         """Sides of the head feature maps for a square input of ``image_side`` px."""
@@ -69,16 +56,7 @@ class SSD(nn.Module):
     def __call__(self, images: Float[Array, "B H W 3"], train: bool = False):
         if images.ndim != 4 or images.shape[-1] != 3:
             raise ValueError(f"images must be (B, H, W, 3), got {images.shape}")
-        w = self.width
-        x = nn.Conv(w, (3, 3), strides=2, use_bias=False)(images)  # /2
-        x = nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
-        x = SeparableConv(2 * w, 2)(x, train)  # /4
-        x = SeparableConv(2 * w)(x, train)
-        maps = []
-        for features in (4 * w, 8 * w, 8 * w):  # /8, /16, /32
-            x = SeparableConv(features, 2)(x, train)
-            x = SeparableConv(features)(x, train)
-            maps.append(x)
+        maps = backbone.MobileNetFeatures(self.width)(images, train)
         k, n = self.boxes_per_cell, self.num_classes + 1
         offsets, logits = [], []
         for m in maps:
@@ -120,13 +98,7 @@ def loss(
     return Loss(cls + box_weight * sq, cls, sq, jnp.sum(positive))
 
 
-class Detections(NamedTuple):
-    """Decoded detections of a batch, K per image, best first."""
-
-    boxes: Float[Array, "B K 4"]  # corners, image fractions
-    scores: Float[Array, "B K"]
-    classes: Int[Array, "B K"]  # 0-based object class
-    valid: Bool[Array, "B K"]
+Detections = boxes.Detections  # decoded detections, as every learned detector returns
 
 
 def decode_detections(
@@ -141,18 +113,9 @@ def decode_detections(
     """Boxes, scores and classes after class-wise NMS: per default box its best object class
     and that class's softmax probability; the top ``candidates`` of them go through NMS."""
     probs = jax.nn.softmax(logits)[..., 1:]
-    cls = jnp.argmax(probs, -1)
-    score = jnp.max(probs, -1)
     xyxy = boxes.decode(offsets, priors_cxcywh[None])
-
-    def one(b, s, c):
-        top_s, top_i = jax.lax.top_k(s, min(candidates, s.shape[0]))
-        kept = boxes.batched_nms(b[top_i], top_s, c[top_i], iou_threshold, max_out,
-                                 score_threshold)  # fmt: skip
-        idx = top_i[jnp.maximum(kept.index, 0)]
-        return b[idx], jnp.where(kept.valid, s[idx], 0.0), c[idx], kept.valid
-
-    return Detections(*jax.vmap(one)(xyxy, score, cls))
+    return boxes.select(xyxy, jnp.max(probs, -1), jnp.argmax(probs, -1), score_threshold,
+                        iou_threshold, max_out, candidates)  # fmt: skip
 
 
 def priors_for(model: SSD, image_side: int, scales: Sequence[float] = (0.1, 0.25, 0.5)):
@@ -160,3 +123,45 @@ def priors_for(model: SSD, image_side: int, scales: Sequence[float] = (0.1, 0.25
     per head, aspect ratios 1, 2 and 1/2 plus the in-between square (k = 4)."""
     ratios = (1.0, 2.0, 0.5)[: model.boxes_per_cell - 1]
     return jnp.asarray(boxes.default_boxes(model.feature_sizes(image_side), scales, ratios))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SSDSpec:
+    """An SSD at a square input side with its default boxes and loss weight: what training
+    (``detector_train``) and detection (``LearnedDetector``) need besides the parameters.
+    Every detector spec (``yolo.YOLOSpec`` too) offers ``assign``, ``loss`` and ``decode``."""
+
+    model: SSD
+    image_side: int
+    scales: tuple = (0.1, 0.25, 0.5)
+    box_weight: float = 1.0
+
+    def __post_init__(self):
+        if int(self.image_side) < 32:
+            raise ValueError(f"image_side must be >= 32 px, got {self.image_side}")
+        ratios = (1.0, 2.0, 0.5)[: self.model.boxes_per_cell - 1]
+        priors = boxes.default_boxes(self.model.feature_sizes(self.image_side), self.scales,
+                                     ratios)  # fmt: skip
+        object.__setattr__(self, "priors", np.asarray(priors, np.float32))  # (P, 4) cxcywh
+
+    @property
+    def num_classes(self) -> int:
+        return self.model.num_classes
+
+    def assign(self, gt_boxes: Float[Array, "B M 4"], gt_labels: Int[Array, "B M"],
+               gt_valid: Bool[Array, "B M"]) -> boxes.Match:  # fmt: skip
+        """Training targets of a batch: ``boxes.match`` against the default boxes."""
+        priors = jnp.asarray(self.priors)
+        return jax.vmap(lambda b, lab, v: boxes.match(b, lab, v, priors))(
+            gt_boxes, gt_labels, gt_valid
+        )
+
+    def loss(self, outputs, assigned: boxes.Match) -> Loss:
+        """Eq. 1 of the model's (offsets, logits) against ``assign``'s targets."""
+        offsets, logits = outputs
+        return loss(offsets, logits, assigned.labels, assigned.targets, self.box_weight)
+
+    def decode(self, outputs, score_threshold=0.3, iou_threshold=0.45, max_out=50) -> Detections:
+        offsets, logits = outputs
+        return decode_detections(offsets, logits, jnp.asarray(self.priors), score_threshold,
+                                 iou_threshold, max_out)  # fmt: skip

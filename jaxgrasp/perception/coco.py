@@ -120,7 +120,9 @@ class CocoScores:
     Attributes:
       map: mean AP over IoU 0.50:0.05:0.95 and the classes.
       map50: mean AP at IoU 0.5.
-      per_class: class name -> {"ap": .., "ap50": ..} (NaN for a class without ground truth).
+      per_class: class name -> {"ap": .., "ap50": ..} (NaN for a class without ground truth);
+        with a ``confidence`` given to ``evaluate``, also paper A's Table 4 columns at that
+        score threshold and IoU 0.5 (``table4_columns``).
     """
 
     map: float
@@ -128,8 +130,30 @@ class CocoScores:
     per_class: dict
 
 
-def evaluate(dataset: dict, detections: Sequence[dict]) -> CocoScores:
-    """COCO box mAP of ``detections`` against ``dataset`` (both as in the module docstring)."""
+def table4_columns(tp: int, fp: int, fn: int, tn: int, tp_scores: Sequence[float]) -> dict:
+    """Paper A's Table 4 columns of one class from its counts at a score threshold: detections
+    at or above it are true positives (matched by pycocotools at IoU 0.5) or false positives,
+    unmatched objects false negatives, images with neither the class nor a detection of it true
+    negatives. Conf: mean score of the true positives; Acc: (TP + TN) / (TP + TN + FP + FN);
+    Prec, Rec, F1 as usual (NaN where undefined)."""
+
+    def ratio(a, b):
+        return a / b if b else float("nan")
+
+    prec, rec = ratio(tp, tp + fp), ratio(tp, tp + fn)
+    return {
+        "tp": tp, "fp": fp, "fn": fn, "tn": tn,
+        "conf": float(np.mean(tp_scores)) if len(tp_scores) else float("nan"),
+        "acc": ratio(tp + tn, tp + tn + fp + fn),
+        "prec": prec, "rec": rec,
+        "f1": ratio(2 * prec * rec, prec + rec) if tp else (0.0 if fp + fn else float("nan")),
+    }  # fmt: skip
+
+
+def evaluate(dataset: dict, detections: Sequence[dict], confidence: float | None = None
+             ) -> CocoScores:  # fmt: skip
+    """COCO box mAP of ``detections`` against ``dataset`` (both as in the module docstring);
+    with ``confidence``, also the Table 4 columns of each class at that score threshold."""
     from pycocotools.coco import COCO
     from pycocotools.cocoeval import COCOeval
 
@@ -152,7 +176,18 @@ def evaluate(dataset: dict, detections: Sequence[dict]) -> CocoScores:
         }
         gt.createIndex()
         if not detections:
-            return CocoScores(0.0, 0.0, {n: {"ap": 0.0, "ap50": 0.0} for n in names.values()})
+            empty = {"ap": 0.0, "ap50": 0.0}
+            if confidence is not None:
+                per_image = {}
+                for a in dataset["annotations"]:
+                    per_image.setdefault(a["category_id"], set()).add(a["image_id"])
+                n_img = len(dataset["images"])
+                return CocoScores(0.0, 0.0, {
+                    n: {**empty, **table4_columns(0, 0, sum(1 for a in dataset["annotations"]
+                                                            if a["category_id"] == c),
+                                                  n_img - len(per_image.get(c, ())), [])}
+                    for c, n in names.items()})  # fmt: skip
+            return CocoScores(0.0, 0.0, {n: dict(empty) for n in names.values()})
         dt = gt.loadRes([dict(d) for d in detections])
         ev = COCOeval(gt, dt, iouType="bbox")
         ev.evaluate()
@@ -167,4 +202,32 @@ def evaluate(dataset: dict, detections: Sequence[dict]) -> CocoScores:
             "ap": float(np.mean(p_all)) if np.all(p_all > -1) else float("nan"),
             "ap50": float(np.mean(p50)) if np.all(p50 > -1) else float("nan"),
         }
+    if confidence is not None:
+        for cat_id, cols in _counts_at(ev, float(confidence), len(dataset["images"])).items():
+            per_class[names[cat_id]].update(cols)
     return CocoScores(map=float(ev.stats[0]), map50=float(ev.stats[1]), per_class=per_class)
+
+
+def _counts_at(ev, confidence: float, n_images: int) -> dict:
+    # pycocotools' own matching (greedy by score, IoU 0.5 = threshold index 0, area "all"):
+    # evalImgs runs over categories, then area ranges, then images
+    n_area, imgs = len(ev.params.areaRng), ev.params.imgIds
+    out = {}
+    for k, cat_id in enumerate(ev.params.catIds):
+        tp = fp = fn = 0
+        flagged = 0  # images with the class or a confident detection of it
+        scores = []
+        for i in range(len(imgs)):
+            e = ev.evalImgs[(k * n_area) * len(imgs) + i]
+            if e is None:
+                continue
+            s = np.asarray(e["dtScores"], float)
+            keep = (s >= confidence) & ~np.asarray(e["dtIgnore"][0], bool)
+            hit = np.asarray(e["dtMatches"][0]) > 0
+            tp_i = int(np.sum(keep & hit))
+            n_gt = int(np.sum(~np.asarray(e["gtIgnore"], bool)))
+            tp, fp, fn = tp + tp_i, fp + int(np.sum(keep & ~hit)), fn + n_gt - tp_i
+            scores += s[keep & hit].tolist()
+            flagged += int(n_gt > 0 or np.any(keep))
+        out[cat_id] = table4_columns(tp, fp, fn, n_images - flagged, scores)
+    return out
