@@ -141,8 +141,8 @@ def _wh_iou(wh_a, wh_b):
 def anchor_shapes(wh: np.ndarray, heads: int, per_head: int, seed: int = 0,
                   iterations: int = 100) -> np.ndarray:  # fmt: skip
     """Anchor (w, h) from training boxes (N, 2) [image fractions] by k-means with distance
-    1 - IoU (YOLOv2; k-means++ seeding, medians as centres), k = heads * per_head, sorted by area and split largest-first over the
-    heads (coarse head first): (heads, per_head, 2)."""
+    1 - IoU (YOLOv2; k-means++ seeding, medians as centres), k = heads * per_head, sorted by
+    area and split largest-first over the heads (coarse head first): (heads, per_head, 2)."""
     wh = np.asarray(wh, np.float64)
     k = int(heads) * int(per_head)
     if wh.ndim != 2 or wh.shape[1] != 2 or len(wh) < k or np.any(wh <= 0):
