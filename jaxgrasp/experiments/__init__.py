@@ -67,6 +67,21 @@ REPRODUCTIONS = {
         "action_learning_rl.yaml",
         "beyond paper A, Table 1: RL baseline (brax PPO, MJX) in the same trays vs action learning",
     ),
+    "detection-a": (
+        "jaxgrasp.experiments.detection",
+        "detection_a.yaml",
+        "paper A, Table 4: YOLOv3-style detector, SGDM / Adam / RMSProp, parallel detectors",
+    ),
+    "detection-b": (
+        "jaxgrasp.experiments.detection",
+        "detection_b.yaml",
+        "paper B: YOLOv2-style grid detector (S x S x (B * 5 + C), B = 1, C = 4) on the table",
+    ),
+    "detection-d": (
+        "jaxgrasp.experiments.detection",
+        "detection_d.yaml",
+        "paper D: SSD (k = 4) on a depthwise-separable backbone, parts and tools",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

@@ -51,8 +51,9 @@ def results_document(name: str, cfg, rows: list[dict], *, setting: str, extra: d
     )
 
 
-def write_results(out: Path, result: dict, *, title: str) -> None:
-    """results.json and report.md, each written atomically."""
+def write_results(out: Path, result: dict, *, title: str, sections: str = "") -> None:
+    """results.json and report.md, each written atomically; ``sections``: more Markdown for the
+    report (tables), after the rows and figures."""
     write_text_atomic(out / "results.json", json.dumps(result, indent=2))
     lines = [
         f"# {title}",
@@ -69,7 +70,8 @@ def write_results(out: Path, result: dict, *, title: str) -> None:
         lines.append(f"| {r['metric']} | {r['unit']} | {paper} | {r['ours']:.4g} |")
     for fig in result.get("figures", []):
         lines += ["", f"![{fig}]({fig})"]
-    write_text_atomic(out / "report.md", "\n".join(lines) + "\n" + _scene_section(result))
+    body = "\n".join(lines) + "\n" + sections
+    write_text_atomic(out / "report.md", body + _scene_section(result))
 
 
 _SCENE = "\n## The scene\n"

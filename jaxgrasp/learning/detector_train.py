@@ -27,6 +27,7 @@ import optax
 from jaxgrasp.learning import ssd, yolo
 
 OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
+SCHEDULES = ("constant", "cosine")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +42,8 @@ class DetectorSettings:
     momentum: float = 0.9  # SGDM
     checkpoint_every: int = 5
     flip: bool = True  # random horizontal flips
+    flip_vertical: bool = False  # and vertical ones (top-down views: any yaw is as likely)
+    schedule: str = "constant"  # or "cosine": a 1-epoch linear warm-up, then cosine to 0
 
     def __post_init__(self):
         for name in ("epochs", "batch_size", "checkpoint_every"):
@@ -50,13 +53,20 @@ class DetectorSettings:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if self.optimiser not in OPTIMISERS:
             raise ValueError(f"optimiser must be one of {OPTIMISERS}, got {self.optimiser!r}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
 
-    def transform(self) -> optax.GradientTransformation:
+    def transform(self, steps_per_epoch: int) -> optax.GradientTransformation:
+        lr = self.learning_rate
+        if self.schedule == "cosine":
+            total = self.epochs * steps_per_epoch
+            lr = optax.warmup_cosine_decay_schedule(0.0, lr, min(steps_per_epoch, total // 2),
+                                                    total)  # fmt: skip
         if self.optimiser == "sgdm":
-            return optax.sgd(self.learning_rate, momentum=self.momentum)
+            return optax.sgd(lr, momentum=self.momentum)
         if self.optimiser == "rmsprop":
-            return optax.rmsprop(self.learning_rate)
-        return optax.adam(self.learning_rate)
+            return optax.rmsprop(lr)
+        return optax.adam(lr)
 
 
 class Dataset(NamedTuple):
@@ -99,7 +109,12 @@ class DetectorTrainer:
     def __init__(self, spec: Spec, settings: DetectorSettings):
         self.spec, self.s = spec, settings
         self.model, self.side = spec.model, int(spec.image_side)
-        self.tx = settings.transform()
+        self._use_steps(1)
+
+    def _use_steps(self, steps_per_epoch: int) -> None:
+        # the learning-rate schedule spans the run, so the optimiser depends on the steps
+        self.steps_per_epoch = steps_per_epoch
+        self.tx = self.s.transform(steps_per_epoch)
         self._step = jax.jit(self._step_impl, donate_argnums=(0, 1))
 
     def init_state(self, seed: int) -> dict:
@@ -117,6 +132,11 @@ class DetectorTrainer:
             flip = jax.random.bernoulli(key, 0.5, (ids.shape[0],))
             imgs = jnp.where(flip[:, None, None, None], imgs[:, :, ::-1], imgs)
             flipped = jnp.stack([1 - bx[..., 2], bx[..., 1], 1 - bx[..., 0], bx[..., 3]], -1)
+            bx = jnp.where(flip[:, None, None], flipped, bx)
+        if self.s.flip_vertical:  # y -> 1 - y likewise
+            flip = jax.random.bernoulli(jax.random.fold_in(key, 1), 0.5, (ids.shape[0],))
+            imgs = jnp.where(flip[:, None, None, None], imgs[:, ::-1], imgs)
+            flipped = jnp.stack([bx[..., 0], 1 - bx[..., 3], bx[..., 2], 1 - bx[..., 1]], -1)
             bx = jnp.where(flip[:, None, None], flipped, bx)
         assigned = self.spec.assign(bx, data.labels[ids], data.valid[ids])
 
@@ -158,6 +178,8 @@ class DetectorTrainer:
             raise ValueError(
                 f"batch_size {self.s.batch_size} is larger than the dataset ({len(data.images)})"
             )
+        if steps != self.steps_per_epoch:
+            self._use_steps(steps)
         state, start, mngr = self.init_state(seed), 0, None
         if checkpoint_dir is not None:
             import orbax.checkpoint as ocp

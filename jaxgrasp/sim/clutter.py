@@ -24,7 +24,7 @@ import numpy as np
 import jaxgrasp as jg
 from jaxgrasp.kinematics.chain import DHChain
 from jaxgrasp.sim import scene as scene_lib
-from jaxgrasp.sim.clutter_objects import CLASS_NAMES, CLASSES, ObjectClass, Part
+from jaxgrasp.sim.clutter_objects import CLASS_NAMES, CLASSES, ObjectClass
 from jaxgrasp.sim.grasp_trials import Gripper
 from jaxgrasp.sim.mjcf import format_numbers as nums
 
@@ -53,21 +53,6 @@ class CellConfig:
     pad_torsional_friction_m: float = 0.0
 
 
-def _part_quat(p: Part) -> np.ndarray:
-    qz = np.array([np.cos(p.yaw / 2), 0, 0, np.sin(p.yaw / 2)])
-    qy = np.array([np.cos(p.pitch / 2), 0, np.sin(p.pitch / 2), 0])
-    w1, x1, y1, z1 = qz
-    w2, x2, y2, z2 = qy
-    return np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
-
-
 def _object_body(idx: int, cls: ObjectClass) -> tuple[list[str], str]:
     name = f"obj{idx}"
     assets = scene_lib.material_xml(name, "matte", cls.rgba, idx)
@@ -75,7 +60,7 @@ def _object_body(idx: int, cls: ObjectClass) -> tuple[list[str], str]:
     for k, p in enumerate(cls.parts):
         geoms.append(
             f'<geom name="{name}_g{k}" type="{p.shape}" size="{nums(p.size)}" pos="{nums(p.pos)}" '
-            f'quat="{nums(_part_quat(p))}" material="{name}_mat" '
+            f'quat="{nums(p.quat)}" material="{name}_mat" '
             f'mass="{cls.mass / len(cls.parts)!r}"/>'
         )
     body = (

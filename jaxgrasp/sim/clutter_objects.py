@@ -44,6 +44,14 @@ class Part:
     yaw: float = 0.0
     pitch: float = 0.0
 
+    @property
+    def quat(self) -> np.ndarray:
+        """Orientation in the object frame as a wxyz quaternion: yaw about z, then pitch about
+        the turned y (q_z(yaw) * q_y(pitch))."""
+        cy, sy = np.cos(self.yaw / 2), np.sin(self.yaw / 2)
+        cp, sp = np.cos(self.pitch / 2), np.sin(self.pitch / 2)
+        return np.array([cy * cp, -sy * sp, cy * sp, sy * cp])
+
 
 @dataclasses.dataclass(frozen=True)
 class ObjectClass:

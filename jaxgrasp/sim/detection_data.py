@@ -68,9 +68,29 @@ SHIFTED = Randomisation(
 )
 
 
-def _uniform(rng, lo_hi):
+def uniform(rng: np.random.Generator, lo_hi) -> float:
+    """A draw from [lo, hi) (lo where the range is empty)."""
     lo, hi = lo_hi
     return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+def sensor_noise(rng: np.random.Generator, rgb: np.ndarray, r: Randomisation) -> np.ndarray:
+    """A rendered (H, W, 3) uint8 image as a camera gives it: Gaussian blur and noise drawn
+    from ``r``'s ranges."""
+    out = rgb.astype(np.float32)
+    sigma = uniform(rng, r.blur_sigma_px)
+    if sigma > 0.05:
+        out = cv2.GaussianBlur(out, (0, 0), sigma)
+    out += rng.normal(0.0, uniform(rng, r.noise_std), out.shape)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def annotation(category: str, mask: np.ndarray) -> dict:
+    """An annotation dict (category, bbox [x, y, w, h] px, area, mask) of a visible mask."""
+    ys, xs = np.nonzero(mask)
+    x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+    return dict(category=category, bbox=[int(x0), int(y0), int(x1 - x0), int(y1 - y0)],
+                area=int(mask.sum()), mask=mask)  # fmt: skip
 
 
 class TrayRenderer:
@@ -79,6 +99,8 @@ class TrayRenderer:
     Args:
       min_visible_px: objects with fewer visible pixels are not annotated (hidden ones).
     """
+
+    class_names = CLASS_NAMES
 
     def __init__(self, min_visible_px: int = 40):
         self.cell = ClutterCell()
@@ -102,16 +124,16 @@ class TrayRenderer:
         lo, hi = r.hue_deg
         band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
         for i in self.cell.active:
-            h = _uniform(rng, band) % 360.0
-            sat, val = _uniform(rng, r.saturation), _uniform(rng, r.value)
+            h = uniform(rng, band) % 360.0
+            sat, val = uniform(rng, r.saturation), uniform(rng, r.value)
             rgb = colorsys.hsv_to_rgb(h / 360.0, sat, val)
             m.mat_rgba[self._mat[i], :3] = rgb
-        m.mat_rgba[self._tray_mat, :3] = _uniform(rng, r.tray_grey)
+        m.mat_rgba[self._tray_mat, :3] = uniform(rng, r.tray_grey)
         diffuse = self._diffuse0
-        scale = _uniform(rng, r.light_scale)
+        scale = uniform(rng, r.light_scale)
         tint = 1.0 + rng.uniform(-r.light_tint, r.light_tint, 3)
         m.light_diffuse[:] = diffuse * scale * tint
-        tilt = np.deg2rad(_uniform(rng, r.light_tilt_deg))
+        tilt = np.deg2rad(uniform(rng, r.light_tilt_deg))
         az = rng.uniform(-np.pi, np.pi)
         d = np.array([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)])
         m.light_dir[self._key] = d
@@ -127,31 +149,39 @@ class TrayRenderer:
         cx, cy = self.cell.cfg.tray_center
         xy = np.array([cx, cy]) + rng.uniform(-r.camera_xy_m, r.camera_xy_m, 2)
         T = scene_lib.look_down_pose(
-            xy, _uniform(rng, r.camera_height_m), rng.uniform(-r.camera_yaw_rad, r.camera_yaw_rad)
+            xy, uniform(rng, r.camera_height_m), rng.uniform(-r.camera_yaw_rad, r.camera_yaw_rad)
         )
         q = scene_lib.q_for_camera_pose(self.cell.chain, T, self.cell.T_flange_cam)
         frame = self.cell.render(q)
-        rgb = frame.rgb.astype(np.float32)
-        sigma = _uniform(rng, r.blur_sigma_px)
-        if sigma > 0.05:
-            rgb = cv2.GaussianBlur(rgb, (0, 0), sigma)
-        rgb += rng.normal(0.0, _uniform(rng, r.noise_std), rgb.shape)
-        rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        rgb = sensor_noise(rng, frame.rgb, r)
         owner = self._geom_object[frame.segmentation]  # -1 where no object (seg -1 -> last)
         anns = []
         for i in self.cell.active:
             mask = owner == i
-            n = int(mask.sum())
-            if n < self.min_visible_px:
-                continue
-            ys, xs = np.nonzero(mask)
-            x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
-            anns.append(dict(category=CLASS_NAMES[i], bbox=[int(x0), int(y0), int(x1 - x0),
-                             int(y1 - y0)], area=n, mask=mask))  # fmt: skip
+            if int(mask.sum()) >= self.min_visible_px:
+                anns.append(annotation(CLASS_NAMES[i], mask))
         return rgb, anns
 
     def close(self) -> None:
         self.cell.close()
+
+
+def _table(catalogue: str, **kw):
+    def make():
+        from jaxgrasp.sim import table_scenes
+
+        return table_scenes.TableRenderer(getattr(table_scenes, catalogue), **kw)
+
+    return make
+
+
+# scene name -> renderer factory: paper A's tray (eye-in-hand camera), paper B's table (four
+# objects, camera 0.5-0.6 m above), paper D's assembly parts and tools (camera 0.8-0.9 m above)
+SCENES = {
+    "tray": TrayRenderer,
+    "table-b": _table("PAPER_B", workspace_half_m=0.15, camera_height_m=(0.5, 0.6)),
+    "parts-d": _table("PAPER_D", workspace_half_m=0.28, camera_height_m=(0.8, 0.9)),
+}
 
 
 def write_dataset(
@@ -160,21 +190,24 @@ def write_dataset(
     *,
     seed: int,
     randomisation: Randomisation = TRAINING,
+    scene: str = "tray",
     progress: bool = True,
 ) -> Path:
-    """Render ``n_images`` into ``out_dir``/images/*.png and ``out_dir``/annotations.json (COCO,
-    masks as RLE); returns the JSON's path."""
+    """Render ``n_images`` of ``scene`` (a key of ``SCENES``) into ``out_dir``/images/*.png and
+    ``out_dir``/annotations.json (COCO, masks as RLE); returns the JSON's path."""
     from jaxgrasp.perception import coco
 
     if int(n_images) < 1:
         raise ValueError(f"n_images must be >= 1, got {n_images}")
+    if scene not in SCENES:
+        raise ValueError(f"scene must be one of {sorted(SCENES)}, got {scene!r}")
     out = Path(out_dir)
     (out / "images").mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
-    cats = [{"id": k + 1, "name": n} for k, n in enumerate(CLASS_NAMES)]
+    renderer = SCENES[scene]()
+    cats = [{"id": k + 1, "name": n} for k, n in enumerate(renderer.class_names)]
     cat_id = {c["name"]: c["id"] for c in cats}
     images, annotations = [], []
-    renderer = TrayRenderer()
     try:
         for k in tqdm(range(int(n_images)), desc=f"render {out.name}", disable=not progress):
             rgb, anns = renderer.sample(rng, randomisation)
