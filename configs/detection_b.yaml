@@ -5,7 +5,7 @@
 # the class (jaxgrasp/experiments/detection.py gives the setting).
 experiment: detection
 paper: b
-data: {scene: table-b, train_images: 400, test_images: 100, shifted_images: 100, seed: 0, max_boxes: 8}
+data: {scene: table-b, train_images: 1200, test_images: 200, shifted_images: 200, seed: 0, max_boxes: 8}
 model:
   kind: yolo
   backbone: squeezenet
@@ -15,11 +15,15 @@ model:
   anchors_per_cell: 1
   class_balanced: false
 train:
-  epochs: 30
+  epochs: 40
   batch_size: 16
   learning_rate: 0.001
   optimisers: [adam]
   checkpoint_every: 5
+  schedule: cosine
+  flip_vertical: true  # an overhead view: any yaw is as likely
+  colour_jitter: true  # paper B augments its images (20 -> 100 per class)
+  invert_probability: 0.25
 parallel: false
 confidence: 0.5
 timing_images: 20

@@ -20,6 +20,20 @@ TINY = [
 ]
 
 
+def test_paper_d_tiny_end_to_end(tmp_path):
+    cfg = config_lib.load(CONFIG_DIR / "detection_d.yaml", detection.Config, TINY)
+    doc = detection.run(cfg, tmp_path, progress=False)
+    assert len(doc["classes"]) == 7
+    rows = {r["metric"]: r for r in doc["rows"]}
+    assert 0.0 <= rows["adam: mAP@0.5, test"]["ours"] <= 1.0
+    assert rows["detection time per image"]["ours"] > 0
+    report = (tmp_path / "report.md").read_text()
+    assert "## Table 4, adam" in report and "| screwdriver_handle |" in report
+    for name in doc["figures"] + doc["media"]:
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow  # five trainings (one + four parallel) and a rerun: ~2 minutes on 2 cores
 def test_paper_b_tiny_with_parallel_detectors(tmp_path):
     cfg = config_lib.load(CONFIG_DIR / "detection_b.yaml", detection.Config,
                           [*TINY, "parallel=true", "train.schedule=cosine"])  # fmt: skip

@@ -64,6 +64,8 @@ class TrainConfig:
     checkpoint_every: int = 5
     schedule: str = "constant"  # or "cosine" (detector_train.DetectorSettings)
     flip_vertical: bool = False
+    colour_jitter: bool = False  # photometric augmentation (learning.augment.ColourJitter)
+    invert_probability: float = 0.0  # with colour_jitter: images inverted this often
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,13 +160,17 @@ def _time_detection(detector, folder: Path, dataset: dict, n: int) -> float:
 
 
 def _train(cfg, spec, data, optimiser, seed, ckpt: Path, progress: bool):
+    from jaxgrasp.learning import augment
     from jaxgrasp.learning import detector_train as dt
 
     t = cfg.train
+    jitter = (
+        augment.ColourJitter(invert_probability=t.invert_probability) if t.colour_jitter else None
+    )
     settings = dt.DetectorSettings(epochs=t.epochs, batch_size=t.batch_size,
                                    learning_rate=t.learning_rate, optimiser=optimiser,
                                    checkpoint_every=t.checkpoint_every, schedule=t.schedule,
-                                   flip_vertical=t.flip_vertical)  # fmt: skip
+                                   flip_vertical=t.flip_vertical, colour_jitter=jitter)  # fmt: skip
     start = time.perf_counter()
     variables, losses = dt.DetectorTrainer(spec, settings).fit(
         seed, data, checkpoint_dir=ckpt, progress=progress

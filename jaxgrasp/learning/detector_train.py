@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgrasp.learning import ssd, yolo
+from jaxgrasp.learning import augment, ssd, yolo
 
 OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
 SCHEDULES = ("constant", "cosine")
@@ -44,6 +44,7 @@ class DetectorSettings:
     flip: bool = True  # random horizontal flips
     flip_vertical: bool = False  # and vertical ones (top-down views: any yaw is as likely)
     schedule: str = "constant"  # or "cosine": a 1-epoch linear warm-up, then cosine to 0
+    colour_jitter: augment.ColourJitter | None = None  # photometric augmentation, per image
 
     def __post_init__(self):
         for name in ("epochs", "batch_size", "checkpoint_every"):
@@ -138,6 +139,8 @@ class DetectorTrainer:
             imgs = jnp.where(flip[:, None, None, None], imgs[:, ::-1], imgs)
             flipped = jnp.stack([bx[..., 0], 1 - bx[..., 3], bx[..., 2], 1 - bx[..., 1]], -1)
             bx = jnp.where(flip[:, None, None], flipped, bx)
+        if self.s.colour_jitter is not None:
+            imgs = self.s.colour_jitter(jax.random.fold_in(key, 2), imgs)
         assigned = self.spec.assign(bx, data.labels[ids], data.valid[ids])
 
         def f(params):
