@@ -5,18 +5,22 @@
 # D labels them (seven classes); 320 x 320 input (paper D: 640 x 640 from a crop of 1280 x 720).
 experiment: detection
 paper: d
-data: {scene: parts-d, train_images: 400, test_images: 100, shifted_images: 100, seed: 0, max_boxes: 8}
+data: {scene: parts-d, train_images: 800, test_images: 200, shifted_images: 200, seed: 0, max_boxes: 8}
 model:
   kind: ssd
   width: 16
   image_side: 320
   anchors_per_cell: 4
 train:
-  epochs: 30
+  epochs: 40
   batch_size: 16
   learning_rate: 0.001
   optimisers: [adam]
   checkpoint_every: 5
+  schedule: cosine
+  flip_vertical: true  # an overhead view: any yaw is as likely
+  colour_jitter: true
+  invert_probability: 0.25
 parallel: false
 confidence: 0.5
 timing_images: 20
