@@ -178,15 +178,16 @@ def _train(cfg, spec, data, optimiser, seed, ckpt: Path, progress: bool):
     return variables, losses, time.perf_counter() - start
 
 
-def _evaluate(cfg, detector, sets: dict, class_ids) -> dict:
+def _evaluate(cfg, sets: dict, detections_of) -> dict:
+    """COCO scores and Table 4 columns on the test and shifted sets; ``detections_of(dataset,
+    folder)`` gives the COCO result dicts of one set."""
     from jaxgrasp.perception import coco
 
     scores = {}
     for name in ("test", "shifted"):
         path = sets[name]
         dataset = coco.load_dataset(path)
-        dets = _detections(detector, dataset, path.parent, class_ids)
-        s = coco.evaluate(dataset, dets, confidence=cfg.confidence)
+        s = coco.evaluate(dataset, detections_of(dataset, path.parent), confidence=cfg.confidence)
         scores[name] = {"map": s.map, "map50": s.map50, "per_class": s.per_class}
     return scores
 
@@ -254,7 +255,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         variables, losses, train_s = _train(cfg, spec, train, optimiser, seed,
                                             out / "checkpoints" / optimiser, progress)  # fmt: skip
         detector = ld.LearnedDetector(spec, variables, names, score_threshold=0.01, max_out=100)
-        scores = _evaluate(cfg, detector, sets, class_ids)
+        scores = _evaluate(cfg, sets, lambda d, f, det=detector: _detections(det, d, f, class_ids))
         timing = ld.LearnedDetector(spec, variables, names, score_threshold=cfg.confidence)
         det_s = _time_detection(timing, sets["test"].parent, test_set, cfg.timing_images)
         models[optimiser] = {"train_s": train_s, "detect_s": det_s, **scores}
@@ -306,17 +307,15 @@ def _parallel(cfg, train, names, class_ids, sets, out: Path, progress: bool) -> 
                                  out / "checkpoints" / f"parallel_{name}", progress)  # fmt: skip
         train_s += s
         detectors.append((spec, variables, name))
+    singles = [ld.LearnedDetector(spec, variables, [name], score_threshold=0.01, max_out=100)
+               for spec, variables, name in detectors]  # fmt: skip
+
+    def detections_of(dataset, folder):
+        return [d for k, one in enumerate(singles)
+                for d in _detections(one, dataset, folder, [class_ids[k]])]  # fmt: skip
+
+    scores = _evaluate(cfg, sets, detections_of)
     test_set = coco.load_dataset(sets["test"])
-    scores = {}
-    for set_name in ("test", "shifted"):
-        path = sets[set_name]
-        dataset = coco.load_dataset(path)
-        dets = []
-        for k, (spec, variables, name) in enumerate(detectors):
-            one = ld.LearnedDetector(spec, variables, [name], score_threshold=0.01, max_out=100)
-            dets += _detections(one, dataset, path.parent, [class_ids[k]])
-        s = coco.evaluate(dataset, dets, confidence=cfg.confidence)
-        scores[set_name] = {"map": s.map, "map50": s.map50, "per_class": s.per_class}
     spec, variables, name = detectors[0]
     timing = ld.LearnedDetector(spec, variables, [name], score_threshold=cfg.confidence)
     det_s = _time_detection(timing, sets["test"].parent, test_set, cfg.timing_images)

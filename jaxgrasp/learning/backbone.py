@@ -67,6 +67,12 @@ class SeparableConv(nn.Module):
         return nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
 
 
+def _stem(images, width: int, activation, train: bool):
+    # a stride-2 3 x 3 convolution, batch norm, activation: both backbones begin so (/2)
+    x = nn.Conv(width, (3, 3), strides=2, use_bias=False)(images)
+    return activation(nn.BatchNorm(use_running_average=not train)(x))
+
+
 class MobileNetFeatures(nn.Module):
     """A stride-2 convolution, then depthwise-separable blocks; ``width`` channels at the first
     layer, 4x, 8x and 8x at strides 8, 16 and 32."""
@@ -77,8 +83,7 @@ class MobileNetFeatures(nn.Module):
     @nn.compact
     def __call__(self, images, train: bool = False) -> list:
         w = self.width
-        x = nn.Conv(w, (3, 3), strides=2, use_bias=False)(images)  # /2
-        x = nn.relu6(nn.BatchNorm(use_running_average=not train)(x))
+        x = _stem(images, w, nn.relu6, train)  # /2
         x = SeparableConv(2 * w, 2)(x, train)  # /4
         x = SeparableConv(2 * w)(x, train)
         maps = []
@@ -122,9 +127,7 @@ class SqueezeNetFeatures(nn.Module):
     @nn.compact
     def __call__(self, images, train: bool = False) -> list:
         w = self.width
-        x = nn.Conv(w, (3, 3), strides=2, use_bias=False)(images)  # /2
-        x = nn.relu(nn.BatchNorm(use_running_average=not train)(x))
-        x = _max_pool(x)  # /4
+        x = _max_pool(_stem(images, w, nn.relu, train))  # /2, /4
         x = Fire(w // 2, w)(x, train)
         x = Fire(w // 2, w)(x, train)
         maps = []
