@@ -44,6 +44,14 @@ def test_shapes_priors_and_bad_input():
     assert priors.shape[0] == (8 * 8 + 4 * 4 + 2 * 2) * 4
     with pytest.raises(ValueError, match="images"):
         model.apply(params, jnp.zeros((64, 64, 3)))
+    spec = ssd.SSDSpec(model, 64, aspect_ratios=(1.0, 3.0, 1 / 3))
+    np.testing.assert_allclose(spec.priors, priors_with(64, (1.0, 3.0, 1 / 3)), atol=1e-6)
+    with pytest.raises(ValueError, match="aspect_ratios"):
+        ssd.SSDSpec(model, 64, aspect_ratios=(1.0, 2.0))
+
+
+def priors_with(side, ratios):
+    return boxes.default_boxes((side // 8, side // 16, side // 32), (0.1, 0.25, 0.5), ratios)
 
 
 def test_decoding_returns_the_confident_boxes():

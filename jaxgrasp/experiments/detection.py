@@ -49,6 +49,7 @@ class ModelConfig:
     head_strides: list[int] = dataclasses.field(default_factory=lambda: [16, 8])  # yolo
     anchors_per_cell: int = 3  # yolo (paper B: 1); ssd: boxes per cell (paper D: 4)
     class_balanced: bool = True  # yolo: eq. 16's weights (paper A); false: plain cross entropy
+    aspect_ratios: list[float] = dataclasses.field(default_factory=lambda: [1.0, 2.0, 0.5])  # ssd
 
     def __post_init__(self):
         if self.kind not in ("yolo", "ssd"):
@@ -115,7 +116,8 @@ def build_spec(m: ModelConfig, num_classes: int, train):
     from jaxgrasp.learning import ssd, yolo
 
     if m.kind == "ssd":
-        return ssd.SSDSpec(ssd.SSD(num_classes, m.width, m.anchors_per_cell), m.image_side)
+        return ssd.SSDSpec(ssd.SSD(num_classes, m.width, m.anchors_per_cell), m.image_side,
+                           aspect_ratios=tuple(m.aspect_ratios))  # fmt: skip
     model = yolo.YOLO(num_classes, m.anchors_per_cell, tuple(m.head_strides), m.backbone,
                       m.width)  # fmt: skip
     v = train.valid.astype(bool)

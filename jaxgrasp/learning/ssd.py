@@ -135,11 +135,17 @@ class SSDSpec:
     image_side: int
     scales: tuple = (0.1, 0.25, 0.5)
     box_weight: float = 1.0
+    aspect_ratios: tuple = (1.0, 2.0, 0.5)  # w / h; with the in-between square, k = len + 1
 
     def __post_init__(self):
         if int(self.image_side) < 32:
             raise ValueError(f"image_side must be >= 32 px, got {self.image_side}")
-        ratios = (1.0, 2.0, 0.5)[: self.model.boxes_per_cell - 1]
+        ratios = tuple(float(r) for r in self.aspect_ratios)
+        if len(ratios) != self.model.boxes_per_cell - 1 or min(ratios) <= 0:
+            raise ValueError(
+                f"aspect_ratios must be {self.model.boxes_per_cell - 1} positive numbers "
+                f"(boxes_per_cell - 1), got {self.aspect_ratios}"
+            )
         priors = boxes.default_boxes(self.model.feature_sizes(self.image_side), self.scales,
                                      ratios)  # fmt: skip
         object.__setattr__(self, "priors", np.asarray(priors, np.float32))  # (P, 4) cxcywh
