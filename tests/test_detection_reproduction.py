@@ -20,6 +20,7 @@ TINY = [
 ]
 
 
+@pytest.mark.slow  # ~45 s on 2 cores: renders, a training and the scoring
 def test_paper_d_tiny_end_to_end(tmp_path):
     cfg = config_lib.load(CONFIG_DIR / "detection_d.yaml", detection.Config, TINY)
     doc = detection.run(cfg, tmp_path, progress=False)

@@ -34,7 +34,8 @@ def _specs():
     }
 
 
-@pytest.mark.parametrize("kind", ["ssd", "yolo"])
+# the trainer is one code path for both specs; YOLO's compile makes its case slow (~45 s)
+@pytest.mark.parametrize("kind", ["ssd", pytest.param("yolo", marks=pytest.mark.slow)])
 def test_a_killed_run_resumes_to_the_same_parameters(tmp_path, kind):
     s = dt.DetectorSettings(epochs=4, batch_size=4, checkpoint_every=1, optimiser="sgdm",
                             learning_rate=0.01)  # fmt: skip

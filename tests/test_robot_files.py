@@ -174,6 +174,7 @@ def test_serial_chain_exports_to_mujoco(x64):
         np.testing.assert_allclose(T[k, :3, :3], d.site_xmat[sid].reshape(3, 3), atol=1e-9)
 
 
+@pytest.mark.slow  # ~60 s on 2 cores; the UR5 and MJCF IK checks stay in the default run
 def test_ik_on_the_panda_judged_by_pinocchio():
     """7 joints (redundant): targets from q uniform inside the limits; success checked with
     Pinocchio's FK of the returned q at 0.1 mm / 1e-3 rad and inside the limits."""
@@ -267,6 +268,7 @@ def test_bad_mjcf_is_named():
         jg.robots.from_mjcf(_arm("degree"), tip="base", base="hand")
 
 
+@pytest.mark.slow  # ~2-3 min on 2 cores (two 7-DOF solves with 16 seeds)
 def test_posture_term_pulls_a_redundant_arm_towards_its_rest_configuration():
     """Panda (7 joints): targets made from configurations near its rest pose. Without the
     posture term the solver returns whichever of the self-motion's solutions a seed reaches;
