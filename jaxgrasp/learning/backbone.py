@@ -20,9 +20,10 @@ def depthwise_conv3x3(x: jnp.ndarray, kernel: jnp.ndarray, stride: int = 1) -> j
     """3 x 3 depthwise convolution, 'SAME' padding, as the sum of nine shifted products.
 
     x (B, H, W, C), kernel (3, 3, C) -> (B, ceil(H / stride), ceil(W / stride), C). Written out
-    because XLA:CPU's grouped convolution (``feature_group_count = C``) trains about 3x slower
-    than this sum (forward 78 ms against 2.6 ms on a (16, 40, 40, 64) batch, 2 cores); the result
-    is the same (tests/test_backbone.py checks it against ``lax.conv_general_dilated``).
+    because XLA:CPU's grouped convolution (``feature_group_count = C``) is far slower: forward
+    65 ms against 1.3 ms, gradient 152 ms against 41 ms on a (16, 40, 40, 64) batch, 2 cores
+    (experiments/detector_step_timing.py); the result is the same (tests/test_backbone.py checks
+    it against ``lax.conv_general_dilated``).
     """
     H, W = x.shape[1:3]
     Ho, Wo = -(-H // stride), -(-W // stride)

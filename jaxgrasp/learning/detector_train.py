@@ -9,8 +9,8 @@ its checkpoint ends with exactly the parameters of an uninterrupted one.
 
 Each minibatch is one jitted step dispatched from Python (asynchronously: nothing is read back
 inside an epoch). A ``lax.scan`` over the steps would be one call per epoch, but XLA:CPU runs
-the convolutions of a loop body about 3x slower than the same step on its own (0.82 s against
-0.26 s for a batch of 16 at 160 px, 2 cores).
+the convolutions of a loop body far slower than the same step on its own (741 ms against 133 ms
+per SSD step, batch 16 at 160 px, 2 cores; experiments/detector_step_timing.py).
 """
 
 from __future__ import annotations

@@ -118,10 +118,16 @@ def decode_detections(
                         iou_threshold, max_out, candidates)  # fmt: skip
 
 
-def priors_for(model: SSD, image_side: int, scales: Sequence[float] = (0.1, 0.25, 0.5)):
+def priors_for(model: SSD, image_side: int, scales: Sequence[float] = (0.1, 0.25, 0.5),
+               aspect_ratios: Sequence[float] = (1.0, 2.0, 0.5)):  # fmt: skip
     """The default boxes (P, 4) of ``model`` at a square input of ``image_side`` px: one scale
-    per head, aspect ratios 1, 2 and 1/2 plus the in-between square (k = 4)."""
-    ratios = (1.0, 2.0, 0.5)[: model.boxes_per_cell - 1]
+    per head, the aspect ratios (default 1, 2 and 1/2) plus the in-between square (k = 4)."""
+    ratios = tuple(float(r) for r in aspect_ratios)
+    if len(ratios) != model.boxes_per_cell - 1 or min(ratios) <= 0:
+        raise ValueError(
+            f"aspect_ratios must be {model.boxes_per_cell - 1} positive numbers "
+            f"(boxes_per_cell - 1), got {tuple(aspect_ratios)}"
+        )
     return jnp.asarray(boxes.default_boxes(model.feature_sizes(image_side), scales, ratios))
 
 
@@ -140,14 +146,7 @@ class SSDSpec:
     def __post_init__(self):
         if int(self.image_side) < 32:
             raise ValueError(f"image_side must be >= 32 px, got {self.image_side}")
-        ratios = tuple(float(r) for r in self.aspect_ratios)
-        if len(ratios) != self.model.boxes_per_cell - 1 or min(ratios) <= 0:
-            raise ValueError(
-                f"aspect_ratios must be {self.model.boxes_per_cell - 1} positive numbers "
-                f"(boxes_per_cell - 1), got {self.aspect_ratios}"
-            )
-        priors = boxes.default_boxes(self.model.feature_sizes(self.image_side), self.scales,
-                                     ratios)  # fmt: skip
+        priors = priors_for(self.model, self.image_side, self.scales, self.aspect_ratios)
         object.__setattr__(self, "priors", np.asarray(priors, np.float32))  # (P, 4) cxcywh
 
     @property

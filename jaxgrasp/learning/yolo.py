@@ -168,7 +168,11 @@ def anchor_shapes(wh: np.ndarray, heads: int, per_head: int, seed: int = 0,
 def class_weights(labels: np.ndarray, valid: np.ndarray, num_classes: int) -> np.ndarray:
     """Paper A's eq. 16, lambda_i = C_n / (n N_i), from the training labels (N, M) and valid
     mask: (num_classes,). A class with no training object gets weight 0 (it never appears)."""
-    counts = np.bincount(np.asarray(labels)[np.asarray(valid, bool)], minlength=num_classes)
+    labels, valid = np.asarray(labels), np.asarray(valid, bool)
+    if labels.shape != valid.shape or np.any(valid & ((labels < 0) | (labels >= num_classes))):
+        raise ValueError(f"labels and valid must share a shape {valid.shape} and valid labels "
+                         f"lie in [0, {num_classes}), got labels {labels.shape}")  # fmt: skip
+    counts = np.bincount(labels[valid], minlength=num_classes)
     counts = counts[:num_classes].astype(np.float64)
     lam = np.where(counts > 0, counts.sum() / (num_classes * np.maximum(counts, 1)), 0.0)
     return lam.astype(np.float32)

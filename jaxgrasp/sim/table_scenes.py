@@ -152,6 +152,8 @@ class TableRenderer:
                  width: int = 640, height: int = 480, dfov_deg: float = 60.0,
                  min_visible_px: int = 40):  # fmt: skip
         self.objects = tuple(objects)
+        if not self.objects or not all(isinstance(o, LabelledObject) for o in self.objects):
+            raise ValueError("objects must be a non-empty sequence of LabelledObject")
         self.class_names = class_names(self.objects)
         self.workspace_half_m, self.camera_height_m = float(workspace_half_m), camera_height_m
         diag = np.hypot(width, height)
