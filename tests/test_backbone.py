@@ -35,7 +35,8 @@ def test_depthwise_conv_equals_the_grouped_convolution(shape, stride):
 def test_feature_maps_come_at_strides_8_16_32(name):
     net = backbone.BACKBONES[name](width=8)
     x = jnp.zeros((1, 40, 40, 3))
-    maps = net.apply(net.init(jax.random.key(0), x), x)
+    # shapes only: traced, not compiled (flax's eager init alone takes seconds per model)
+    maps = jax.eval_shape(lambda: net.apply(net.init(jax.random.key(0), x), x))
     assert [m.shape[1:3] for m in maps] == [(5, 5), (3, 3), (2, 2)]
     two = backbone.BACKBONES[name](width=8, stages=2)
-    assert len(two.apply(two.init(jax.random.key(0), x), x)) == 2
+    assert len(jax.eval_shape(lambda: two.apply(two.init(jax.random.key(0), x), x))) == 2

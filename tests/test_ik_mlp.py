@@ -268,14 +268,22 @@ def test_target_pose_and_refine(task, data):
     np.testing.assert_allclose(T_hat[:, :3, 3], np.asarray(X)[fixed], atol=1e-4)
     cos = np.sum(T_hat[:, :3, 2] * np.asarray(o)[fixed], axis=-1)
     assert np.all(cos > np.cos(1e-3))
-    # batch axes are kept
-    r2d = ik_mlp.refine(
-        model, params, task, X.reshape(6, 8, 3), o.reshape(6, 8, 3), steps=2, repair=cap
-    )
-    assert r2d.q.shape == (6, 8, 6) and np.all(np.isfinite(np.asarray(r2d.q)))
     with pytest.raises(ValueError, match="repair must be"):
         ik_mlp.refine(model, params, task, X, o, steps=1, repair=-1)
     with pytest.raises(ValueError, match="repair_pos_tol"):
         ik_mlp.refine(model, params, task, X, o, steps=1, repair=2, repair_pos_tol=0.0)
     with pytest.raises(ValueError, match="X must be"):
         ik_mlp.target_pose(task, X, o[:, :2])
+
+
+# another compile of the repair path (~10 s), for another batch shape
+@pytest.mark.slow
+def test_refine_keeps_batch_axes(task, data):
+    """refine with repair returns the batch axes it was given."""
+    _, X, o = data
+    model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
+    params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
+    r2d = ik_mlp.refine(
+        model, params, task, X[:48].reshape(6, 8, 3), o[:48].reshape(6, 8, 3), steps=2, repair=6
+    )
+    assert r2d.q.shape == (6, 8, 6) and np.all(np.isfinite(np.asarray(r2d.q)))

@@ -57,7 +57,7 @@ def test_images_outside_the_dataset_folder_are_refused(tmp_path):
 
 def test_detect_returns_detections_in_pixels():
     model = ssd.SSD(num_classes=2, width=4)
-    variables = model.init(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
+    variables = jax.jit(model.init)(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
     spec = ssd.SSDSpec(model, 64)
     det = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5)
     rgb = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)

@@ -37,13 +37,14 @@ def test_loss_equals_a_hand_computation():
 def test_shapes_priors_and_bad_input():
     model = ssd.SSD(num_classes=3, width=8)
     x = jnp.zeros((2, 64, 64, 3))
-    params = model.init(jax.random.key(0), x)
-    off, logits = model.apply(params, x)
+    # shapes only: traced, not compiled (flax's eager init alone takes seconds)
+    params = jax.eval_shape(model.init, jax.random.key(0), x)
+    off, logits = jax.eval_shape(model.apply, params, x)
     priors = ssd.priors_for(model, 64)
     assert off.shape == (2, priors.shape[0], 4) and logits.shape == (2, priors.shape[0], 4)
     assert priors.shape[0] == (8 * 8 + 4 * 4 + 2 * 2) * 4
     with pytest.raises(ValueError, match="images"):
-        model.apply(params, jnp.zeros((64, 64, 3)))
+        jax.eval_shape(model.apply, params, jnp.zeros((64, 64, 3)))
     spec = ssd.SSDSpec(model, 64, aspect_ratios=(1.0, 3.0, 1 / 3))
     np.testing.assert_allclose(spec.priors, priors_with(64, (1.0, 3.0, 1 / 3)), atol=1e-6)
     with pytest.raises(ValueError, match="aspect_ratios"):
@@ -90,7 +91,7 @@ def test_a_tiny_training_run_finds_the_objects():
     labels_cls = jnp.array([0, 1])
     valid = jnp.array([True, True])
     match = jax.vmap(lambda g: boxes.match(g, labels_cls, valid, priors))
-    params = model.init(jax.random.key(0), jnp.zeros((1, side, side, 3)))
+    params = jax.jit(model.init)(jax.random.key(0), jnp.zeros((1, side, side, 3)))
     opt = optax.adam(3e-3)
     state = opt.init(params["params"])
 
@@ -114,7 +115,7 @@ def test_a_tiny_training_run_finds_the_objects():
         losses.append(float(val))
     assert np.mean(losses[-10:]) < 0.3 * np.mean(losses[:10])
     imgs, gt = sample(4)
-    off, logits = model.apply(params, jnp.asarray(imgs))
+    off, logits = jax.jit(model.apply)(params, jnp.asarray(imgs))
     det = ssd.decode_detections(off, logits, priors, score_threshold=0.5)
     for i in range(4):
         for c in (0, 1):

@@ -140,8 +140,9 @@ def test_anchor_clustering_finds_the_box_shapes():
 def test_model_output_and_bad_input():
     spec = _spec()
     x = jnp.zeros((2, 32, 32, 3))
-    variables = spec.model.init(jax.random.key(0), x)
-    raw = spec.model.apply(variables, x)
+    # jitted: flax's eager init and apply take longer than compiling them
+    variables = jax.jit(spec.model.init)(jax.random.key(0), x)
+    raw = jax.jit(spec.model.apply)(variables, x)
     assert raw.shape == (2, 20, 7)
     np.testing.assert_allclose(jax.nn.sigmoid(raw[..., 4]), 0.01, rtol=0.3)  # the prior
     with pytest.raises(ValueError, match="anchors_wh"):
@@ -150,6 +151,6 @@ def test_model_output_and_bad_input():
         _spec(class_weights=np.ones(3))
     with pytest.raises(ValueError, match="head_strides"):
         bad = yolo.YOLO(num_classes=2, head_strides=(8, 16))
-        bad.init(jax.random.key(0), x)
+        jax.eval_shape(bad.init, jax.random.key(0), x)
     with pytest.raises(ValueError, match="wh must be"):
         yolo.anchor_shapes(np.ones((3, 2)), heads=2, per_head=2)

@@ -16,7 +16,6 @@ per SSD step, batch 16 at 160 px, 2 cores; experiments/detector_step_timing.py).
 from __future__ import annotations
 
 import dataclasses
-import os
 from typing import NamedTuple
 
 import jax
@@ -24,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgrasp.learning import augment, ssd, yolo
+from jaxgrasp.learning import augment, checkpoint, ssd, yolo
 
 OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
 SCHEDULES = ("constant", "cosine")
@@ -110,6 +109,8 @@ class DetectorTrainer:
     def __init__(self, spec: Spec, settings: DetectorSettings):
         self.spec, self.s = spec, settings
         self.model, self.side = spec.model, int(spec.image_side)
+        # jitted: flax's init otherwise runs op by op, which takes longer than compiling it
+        self._init = jax.jit(self.model.init)
         self._use_steps(1)
 
     def _use_steps(self, steps_per_epoch: int) -> None:
@@ -119,7 +120,7 @@ class DetectorTrainer:
         self._step = jax.jit(self._step_impl, donate_argnums=(0, 1))
 
     def init_state(self, seed: int) -> dict:
-        variables = self.model.init(jax.random.key(seed), jnp.zeros((1, self.side, self.side, 3)))
+        variables = self._init(jax.random.key(seed), jnp.zeros((1, self.side, self.side, 3)))
         return {
             "variables": variables,
             "opt_state": self.tx.init(variables["params"]),
@@ -183,18 +184,11 @@ class DetectorTrainer:
             )
         if steps != self.steps_per_epoch:
             self._use_steps(steps)
-        state, start, mngr = self.init_state(seed), 0, None
+        state, start, ckpt = self.init_state(seed), 0, None
         if checkpoint_dir is not None:
-            import orbax.checkpoint as ocp
-
-            mngr = ocp.CheckpointManager(
-                os.path.abspath(checkpoint_dir),
-                options=ocp.CheckpointManagerOptions(
-                    max_to_keep=2, create=True, enable_async_checkpointing=False
-                ),
-            )
-            if mngr.latest_step() is not None:
-                state = mngr.restore(mngr.latest_step(), args=ocp.args.StandardRestore(state))
+            ckpt = checkpoint.Checkpoints(checkpoint_dir)
+            if ckpt.latest_step() is not None:
+                state = ckpt.restore(state)
                 start = int(state["epoch"])
         arrays = Dataset(*(jnp.asarray(x) for x in data))
         variables, opt_state, losses = state["variables"], state["opt_state"], state["losses"]
@@ -207,11 +201,10 @@ class DetectorTrainer:
             losses = losses.at[epoch].set(loss)
             bar.set_postfix(loss=f"{float(loss):.3f}")
             done = epoch + 1
-            if mngr is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
+            if ckpt is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
                 snapshot = {"variables": variables, "opt_state": opt_state,
                             "epoch": jnp.asarray(done, jnp.int32), "losses": losses}  # fmt: skip
-                mngr.save(done, args=ocp.args.StandardSave(snapshot))
-                mngr.wait_until_finished()
+                ckpt.save(done, snapshot)
             if on_epoch_end is not None:
                 on_epoch_end(done)
         return variables, np.asarray(losses)

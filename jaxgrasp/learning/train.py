@@ -11,7 +11,6 @@ from the last checkpoint and, since minibatch order and streamed poses depend on
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -21,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgrasp.learning import ik_mlp
+from jaxgrasp.learning import checkpoint, ik_mlp
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,20 +162,11 @@ class Trainer:
         from tqdm import tqdm
 
         state = self.init_state(seed)
-        mngr = None
-        start = 0
+        ckpt, start = None, 0
         if checkpoint_dir is not None:
-            import orbax.checkpoint as ocp
-
-            mngr = ocp.CheckpointManager(
-                os.path.abspath(checkpoint_dir),
-                options=ocp.CheckpointManagerOptions(
-                    max_to_keep=2, create=True, enable_async_checkpointing=False
-                ),
-            )
-            latest = mngr.latest_step()
-            if latest is not None:
-                state = mngr.restore(latest, args=ocp.args.StandardRestore(state))
+            ckpt = checkpoint.Checkpoints(checkpoint_dir)
+            if ckpt.latest_step() is not None:
+                state = ckpt.restore(state)
                 start = int(state["epoch"])
         X_tr, o_tr = train
         X_te, o_te = test
@@ -214,17 +204,14 @@ class Trainer:
                 rot_deg=f"{float(rot):.2f}",
             )
             done = epoch + 1
-            if mngr is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
-                import orbax.checkpoint as ocp
-
+            if ckpt is not None and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
                 state = {
                     "params": params,
                     "opt_state": opt_state,
                     "epoch": jnp.asarray(done, jnp.int32),
                     "history": history,
                 }
-                mngr.save(done, args=ocp.args.StandardSave(state))
-                mngr.wait_until_finished()
+                ckpt.save(done, state)
             if not progress and (done % self.s.checkpoint_every == 0 or done == self.s.epochs):
                 # without a bar (logs of unattended runs), a line per checkpoint interval
                 print(
@@ -236,8 +223,8 @@ class Trainer:
                 )
             if on_epoch_end is not None:
                 on_epoch_end(done)
-        if mngr is not None:
-            mngr.close()
+        if ckpt is not None:
+            ckpt.close()
         return TrainResult(
             params=params,
             history={k: np.asarray(h) for k, h in history.items()},
