@@ -30,6 +30,9 @@ def test_paper_d_tiny_end_to_end(tmp_path):
     assert rows["detection time per image"]["ours"] > 0
     report = (tmp_path / "report.md").read_text()
     assert "## Table 4, adam" in report and "| screwdriver_handle |" in report
+    from jaxgrasp.experiments import learned_detector as ld
+
+    assert ld.load(tmp_path / "detectors" / "adam").class_names == doc["classes"]  # saved
     for name in doc["figures"] + doc["media"]:
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 

@@ -14,6 +14,11 @@ def test_configs_validate():
         config_lib.load(CONFIG_DIR / "lfd_grasp.yaml", lfd_grasp.Config, ["attempts=[0]"])
     with pytest.raises(ValueError, match="objects"):
         config_lib.load(CONFIG_DIR / "grasp_quality.yaml", grasp_quality.Config, ["objects=[]"])
+    with pytest.raises(ValueError, match="perception.mode"):
+        config_lib.load(CONFIG_DIR / "lfd_grasp.yaml", lfd_grasp.Config, ["perception.mode=eyes"])
+    with pytest.raises(ValueError, match="perception.detector"):
+        config_lib.load(CONFIG_DIR / "lfd_grasp.yaml", lfd_grasp.Config,
+                        ["perception.mode=learned"])  # fmt: skip
 
 
 @pytest.mark.slow

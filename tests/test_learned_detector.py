@@ -8,7 +8,7 @@ import pytest
 
 from jaxgrasp.experiments import learned_detector as ld
 from jaxgrasp.learning import detector_train as dt
-from jaxgrasp.learning import ssd
+from jaxgrasp.learning import ssd, yolo
 from jaxgrasp.sim import detection_data as dd
 from jaxgrasp.sim.scene import egl_available
 
@@ -74,3 +74,51 @@ def test_detect_returns_detections_in_pixels():
         ld.LearnedDetector(spec, variables, ["a"])
     batch = det.detect_batch(np.stack([rgb, rgb[::-1]]))
     assert len(batch) == 2 and [d.bbox for d in batch[0]] == [d.bbox for d in out]
+    # the same detections with each detection's outline inside its box
+    cut = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5,
+                             masks="grabcut")  # fmt: skip
+    for d, c in zip(out, cut.detect(rgb), strict=True):
+        x, y, w, h = d.bbox
+        assert c.bbox == d.bbox and c.mask.shape == (480, 640)
+        assert 0 < c.mask.sum() <= w * h + 16 * (w + h + 32)  # the box grown by the margin
+    with pytest.raises(ValueError, match="masks"):
+        ld.LearnedDetector(spec, variables, ["a", "b"], masks="outline")
+
+
+def test_a_saved_detector_loads_and_detects_the_same(tmp_path):
+    """save / load: the same detections from the loaded SSD; a YOLO spec's anchors and class
+    weights come back; corrupt or mismatched files are refused by name."""
+    model = ssd.SSD(num_classes=2, width=4)
+    variables = jax.jit(model.init)(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
+    spec = ssd.SSDSpec(model, 64, aspect_ratios=(1.0, 4.0, 0.25))
+    ld.save(tmp_path / "ssd", spec, variables, ["a", "b"])
+    det = ld.load(tmp_path / "ssd", score_threshold=0.0, max_out=5)
+    np.testing.assert_array_equal(det.spec.priors, spec.priors)
+    rgb = np.random.default_rng(1).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    mine = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5)
+    assert [(d.label, d.bbox) for d in det.detect(rgb)] == [
+        (d.label, d.bbox) for d in mine.detect(rgb)
+    ]
+    # YOLO: the spec round trip and the variables (traced shapes only, nothing compiled)
+    ym = yolo.YOLO(num_classes=3, anchors_per_cell=1, head_strides=(16,), width=4)
+    ys = yolo.YOLOSpec(ym, 32, np.array([[[0.3, 0.2]]], np.float32), np.array([1.0, 2.0, 0.5]))
+    shapes = jax.eval_shape(ym.init, jax.random.key(0), np.zeros((1, 32, 32, 3)))
+    yv = jax.tree.map(lambda a: np.full(a.shape, 0.5, a.dtype), shapes)
+    back = ld.load(ld.save(tmp_path / "yolo", ys, yv, ["p", "q", "r"]))
+    assert back.spec.model == ym and back.class_names == ["p", "q", "r"]
+    np.testing.assert_array_equal(back.spec.anchors_wh, ys.anchors_wh)
+    np.testing.assert_array_equal(back.spec.lam, ys.lam)
+    # refusals
+    with pytest.raises(ValueError, match="not a saved detector"):
+        ld.load(tmp_path / "nothing")
+    (tmp_path / "yolo" / "variables.msgpack").write_bytes(b"\x00garbage")
+    with pytest.raises(ValueError, match="variables.msgpack"):
+        ld.load(tmp_path / "yolo")
+    meta = json.loads((tmp_path / "ssd" / "detector.json").read_text())
+    meta["spec"]["width"] = 8
+    (tmp_path / "ssd" / "detector.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="do not fit"):
+        ld.load(tmp_path / "ssd")
+    (tmp_path / "ssd" / "detector.json").write_text(json.dumps({"format": 1, "spec": {"kind": 3}}))
+    with pytest.raises(ValueError, match="kind"):
+        ld.load(tmp_path / "ssd")

@@ -256,6 +256,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         spec = build_spec(m, len(names), train)
         variables, losses, train_s = _train(cfg, spec, train, optimiser, seed,
                                             out / "checkpoints" / optimiser, progress)  # fmt: skip
+        # the trained network, for the cells' `detector: learned` (``learned_detector.load``)
+        ld.save(out / "detectors" / optimiser, spec, variables, names)
         detector = ld.LearnedDetector(spec, variables, names, score_threshold=0.01, max_out=100)
         scores = _evaluate(cfg, sets, lambda d, f, det=detector: _detections(det, d, f, class_ids))
         timing = ld.LearnedDetector(spec, variables, names, score_threshold=cfg.confidence)

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgrasp.learning import detector_train
-from jaxgrasp.perception import checks, coco
+from jaxgrasp.perception import checks, coco, segment
 from jaxgrasp.perception.detect import Detection
 
 
@@ -69,10 +69,13 @@ class LearnedDetector:
       variables: its trained variables.
       class_names: label of each class index.
       score_threshold, iou_threshold, max_out: decoding (the spec's ``decode``).
+      masks: each detection's mask: "box" (the box itself; box detectors give no outline) or
+        "grabcut" (``perception.mask_in_box``: the object's outline inside the box, what an
+        orientation fit from the mask's moments needs; a few ms per detection).
 
     ``detect(rgb)`` takes a (H, W, 3) uint8 RGB image and returns the detections above the
-    threshold, best first, each with its box in pixels and a box-shaped mask (the box detectors
-    give no outline). ``detect_batch`` takes (B, H, W, 3) and returns one list per image.
+    threshold, best first, each with its box in pixels and its mask. ``detect_batch`` takes
+    (B, H, W, 3) and returns one list per image.
     """
 
     def __init__(
@@ -84,7 +87,11 @@ class LearnedDetector:
         score_threshold: float = 0.5,
         iou_threshold: float = 0.45,
         max_out: int = 50,
+        masks: str = "box",
     ):
+        if masks not in ("box", "grabcut"):
+            raise ValueError(f"masks must be 'box' or 'grabcut', got {masks!r}")
+        self.masks = masks
         if len(class_names) != spec.num_classes:
             raise ValueError(
                 f"class_names must name the model's {spec.num_classes} classes, got "
@@ -116,18 +123,117 @@ class LearnedDetector:
         det = self._forward(self._variables, jnp.asarray(x, jnp.float32) / 255.0)
         boxes, scores = np.asarray(det.boxes), np.asarray(det.scores)
         classes, valid = np.asarray(det.classes), np.asarray(det.valid)
-        return [self._to_detections(b[v], s[v], c[v], H, W)
-                for b, s, c, v in zip(boxes, scores, classes, valid, strict=True)]  # fmt: skip
+        per_image = zip(rgb, boxes, scores, classes, valid, strict=True)
+        return [self._to_detections(im, b[v], s[v], c[v]) for im, b, s, c, v in per_image]
 
-    def _to_detections(self, boxes, scores, classes, H: int, W: int) -> list[Detection]:
+    def _to_detections(self, rgb, boxes, scores, classes) -> list[Detection]:
+        H, W = rgb.shape[:2]
         out = []
         for b, s, c in zip(boxes, scores, classes, strict=True):
             x0, x1 = (np.clip(b[[0, 2]], 0.0, 1.0) * W).round().astype(int)
             y0, y1 = (np.clip(b[[1, 3]], 0.0, 1.0) * H).round().astype(int)
             if x1 <= x0 or y1 <= y0:
                 continue
-            mask = np.zeros((H, W), bool)
-            mask[y0:y1, x0:x1] = True
-            out.append(Detection(self.class_names[int(c)], float(s), mask,
-                                 (int(x0), int(y0), int(x1 - x0), int(y1 - y0))))  # fmt: skip
+            bbox = (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
+            if self.masks == "grabcut" and min(bbox[2:]) >= 2:
+                mask = segment.mask_in_box(rgb, bbox)
+            else:
+                mask = np.zeros((H, W), bool)
+                mask[y0:y1, x0:x1] = True
+            out.append(Detection(self.class_names[int(c)], float(s), mask, bbox))
         return out
+
+
+_FORMAT = 1  # detector.json's layout version
+
+
+def _describe(spec: detector_train.Spec) -> dict:
+    """The settings that rebuild ``spec`` (JSON types only)."""
+    from jaxgrasp.learning import ssd, yolo
+
+    m = spec.model
+    if isinstance(spec, ssd.SSDSpec):
+        return {"kind": "ssd", "num_classes": m.num_classes, "width": m.width,
+                "boxes_per_cell": m.boxes_per_cell, "image_side": int(spec.image_side),
+                "scales": [float(v) for v in spec.scales], "box_weight": float(spec.box_weight),
+                "aspect_ratios": [float(v) for v in spec.aspect_ratios]}  # fmt: skip
+    if isinstance(spec, yolo.YOLOSpec):
+        return {"kind": "yolo", "num_classes": m.num_classes,
+                "anchors_per_cell": m.anchors_per_cell, "head_strides": list(m.head_strides),
+                "backbone": m.backbone, "width": m.width, "image_side": int(spec.image_side),
+                "anchors_wh": np.asarray(spec.anchors_wh, float).tolist(),
+                "class_weights": np.asarray(spec.lam, float).tolist(),
+                "ignore_iou": float(spec.ignore_iou)}  # fmt: skip
+    raise ValueError(f"spec must be an ssd.SSDSpec or yolo.YOLOSpec, got {type(spec).__name__}")
+
+
+def _rebuild(d: dict) -> detector_train.Spec:
+    from jaxgrasp.learning import ssd, yolo
+
+    try:
+        if d["kind"] == "ssd":
+            model = ssd.SSD(int(d["num_classes"]), int(d["width"]), int(d["boxes_per_cell"]))
+            return ssd.SSDSpec(model, int(d["image_side"]), tuple(d["scales"]),
+                               float(d["box_weight"]), tuple(d["aspect_ratios"]))  # fmt: skip
+        if d["kind"] == "yolo":
+            model = yolo.YOLO(int(d["num_classes"]), int(d["anchors_per_cell"]),
+                              tuple(int(s) for s in d["head_strides"]), str(d["backbone"]),
+                              int(d["width"]))  # fmt: skip
+            return yolo.YOLOSpec(model, int(d["image_side"]),
+                                 np.asarray(d["anchors_wh"], np.float32),
+                                 np.asarray(d["class_weights"], np.float32),
+                                 float(d["ignore_iou"]))  # fmt: skip
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"detector.json: spec is malformed ({e!r})") from None
+    raise ValueError(f"detector.json: kind must be 'ssd' or 'yolo', got {d.get('kind')!r}")
+
+
+def save(folder: str | Path, spec: detector_train.Spec, variables, class_names) -> Path:
+    """Write a trained detector to ``folder``: ``detector.json`` (the spec's settings and the
+    class names) and ``variables.msgpack`` (flax's msgpack of the variables; no pickle).
+    Both are written atomically. Returns the folder; ``load`` reads it back."""
+    from flax import serialization
+
+    from jaxgrasp import io
+
+    if len(class_names) != spec.num_classes:
+        raise ValueError(f"class_names must name the model's {spec.num_classes} classes")
+    folder = Path(folder)
+    meta = {"format": _FORMAT, "spec": _describe(spec), "class_names": list(class_names)}
+    with io.atomic_path(folder / "variables.msgpack") as tmp:
+        tmp.write_bytes(serialization.msgpack_serialize(jax.device_get(variables)))
+    io.write_json_atomic(meta, folder / "detector.json")
+    return folder
+
+
+def load(folder: str | Path, **settings) -> LearnedDetector:
+    """The detector ``save`` wrote to ``folder``, as a ``LearnedDetector`` (``settings``: its
+    keyword arguments, e.g. ``score_threshold``, ``masks``). The variables must have the
+    structure, shapes and dtypes of the network the spec describes."""
+    import json
+
+    from flax import serialization
+
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / "detector.json").read_text())
+        blob = (folder / "variables.msgpack").read_bytes()
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{folder}: not a saved detector ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+        raise ValueError(f"{folder}/detector.json: format must be {_FORMAT}")
+    spec = _rebuild(meta.get("spec") or {})
+    side = spec.image_side
+    like = jax.eval_shape(spec.model.init, jax.random.key(0), jnp.zeros((1, side, side, 3)))
+    try:
+        variables = serialization.msgpack_restore(blob)
+    except Exception as e:  # msgpack raises several types for corrupt bytes
+        raise ValueError(f"{folder}/variables.msgpack: unreadable ({e})") from None
+    want = jax.tree.map(lambda a: (a.shape, str(a.dtype)), like)
+    try:
+        got = jax.tree.map(lambda a: (np.shape(a), str(np.asarray(a).dtype)), variables)
+    except TypeError:
+        got = None
+    if got != want:
+        raise ValueError(f"{folder}/variables.msgpack: variables do not fit the spec's network")
+    return LearnedDetector(spec, variables, meta.get("class_names") or [], **settings)

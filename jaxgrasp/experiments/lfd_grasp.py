@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,12 +35,39 @@ class LfdObject:
 
 
 @dataclasses.dataclass(frozen=True)
+class PerceptionConfig:
+    """How the cell perceives the object's pose. "noise": the true pose plus Gaussian noise
+    (``noise:``, our eye-in-hand localisation's measured error). "learned": an overhead image
+    of the table (paper B's scene, the other objects about it, colours drawn independently of
+    the class) through the saved detector at ``detector`` (a folder of
+    ``learned_detector.save``, e.g. experiments/results/detection_b_cpu/detectors/adam), the
+    pose located from the detection's outline (``table_perception``)."""
+
+    mode: str = "noise"
+    detector: str = ""
+    score_threshold: float = 0.3
+    others: int = 3  # further objects on the table
+
+    def __post_init__(self):
+        if self.mode not in ("noise", "learned"):
+            raise ValueError(f"perception.mode must be 'noise' or 'learned', got {self.mode!r}")
+        if self.mode == "learned" and not self.detector:
+            raise ValueError("perception.detector must name a saved detector folder")
+        if not 0.0 <= self.score_threshold <= 1.0:
+            raise ValueError(f"perception.score_threshold must be in [0, 1], got "
+                             f"{self.score_threshold}")  # fmt: skip
+        if self.others < 0:
+            raise ValueError(f"perception.others must be >= 0, got {self.others}")
+
+
+@dataclasses.dataclass(frozen=True)
 class Config:
     experiment: str
     objects: list[LfdObject] = dataclasses.field(default_factory=list)
     attempts: list[int] = dataclasses.field(default_factory=lambda: [25, 1000])
     workspace_half_extent_m: float = 0.1
     noise: NoiseConfig = dataclasses.field(default_factory=NoiseConfig)
+    perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
     scorer: ScorerConfig = dataclasses.field(default_factory=ScorerConfig)
     gripper: GripperConfig = dataclasses.field(default_factory=GripperConfig)
     friction: float = 0.8  # object and table
@@ -58,32 +86,47 @@ class Config:
             raise ValueError(f"chunk must be >= 1, got {self.chunk}")
 
 
-def attempt_batch(cfg: Config, obj, trials, rng: np.random.Generator, n: int):
+class Plan(NamedTuple):
+    """n planned attempts: the true object poses (n, 3) x, y [m], yaw [rad]; the perceived
+    ones (n, 3) (NaN where the camera did not find the object); the scorer's top grasp on each
+    perceived silhouette (n, 4) x, y [m], gripper yaw [rad], opening [m] (zeros where none);
+    whether a grasp was found (n,) and its score (n,)."""
+
+    pose: np.ndarray
+    seen: np.ndarray
+    grasp: np.ndarray
+    found: np.ndarray
+    score: np.ndarray
+
+
+def attempt_batch(cfg: Config, obj, trials, rng: np.random.Generator, n: int, eyes=None,
+                  name: str = "") -> tuple[np.ndarray, Plan]:  # fmt: skip
     """n attempts on one object: random poses, perceived silhouettes, scorer, MJX trials.
-    Returns (success (n,), grasp-found (n,), scores (n,))."""
-    pose, grasp, found, score = plan_grasps(cfg, obj, rng, n)
-    out = trials.run(pose, grasp)
-    success = np.asarray(out["success"]) & found
-    return success, found, score
+    Returns (success (n,), the ``Plan``); ``eyes`` and ``name`` as ``plan_grasps``."""
+    plan = plan_grasps(cfg, obj, rng, n, eyes, name)
+    out = trials.run(plan.pose, plan.grasp)
+    return np.asarray(out["success"]) & plan.found, plan
 
 
-def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int):
-    """n random object poses (n, 3), the scorer's top grasp on each perceived silhouette (n, 4)
-    (x, y, gripper yaw, opening; zeros where none is found), whether one was found (n,) and its
-    score (n,)."""
+def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int, eyes=None,
+                name: str = "") -> Plan:  # fmt: skip
+    """n random object poses and the scorer's top grasp on each perceived silhouette (a
+    ``Plan``). ``eyes``: a ``table_perception.TablePerception`` that locates object ``name``
+    (perception.mode "learned"; a target it misses gets no grasp); None: the true pose plus
+    the configured noise."""
     import jax.numpy as jnp
 
     import jaxgrasp as jg
 
     h = cfg.workspace_half_extent_m
     pose = np.c_[rng.uniform(-h, h, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
-    seen = (
-        pose
-        + np.c_[
-            rng.normal(0, cfg.noise.position_m, (n, 2)),
-            rng.normal(0, np.deg2rad(cfg.noise.yaw_deg), n),
-        ]
-    )
+    if eyes is None:
+        seen = pose + np.c_[rng.normal(0, cfg.noise.position_m, (n, 2)),
+                            rng.normal(0, np.deg2rad(cfg.noise.yaw_deg), n)]  # fmt: skip
+        located = np.ones(n, bool)
+    else:
+        seen, located, _ = eyes.locate(name, pose, rng)
+        seen = np.where(located[:, None], seen, pose)  # a missed target: planned, then failed
     fp = obj.footprint()
     c, s = np.cos(seen[:, 2]), np.sin(seen[:, 2])
     R = np.stack([np.c_[c, -s], np.c_[s, c]], axis=1)  # (n, 2, 2)
@@ -96,14 +139,46 @@ def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int):
         top_k=1,
         n_samples=cfg.scorer.n_samples,
     )
-    found = np.asarray(g.valid[:, 0])
+    found = np.asarray(g.valid[:, 0]) & located
     centre = np.asarray(g.center[:, 0])
     angle = np.asarray(g.angle[:, 0])
     width = np.asarray(g.width[:, 0])
     # jaws close along the grasp line: the gripper's y axis is the line's direction
     grasp = np.c_[centre, angle - 0.5 * np.pi, width]
     grasp[~found] = [0.0, 0.0, 0.0, 0.0]  # no grasp: the attempt is a failure, run it anyway
-    return pose, grasp, found, np.asarray(g.score[:, 0])
+    seen = np.where(located[:, None], seen, np.nan)
+    return Plan(pose, seen, grasp, found, np.asarray(g.score[:, 0]))
+
+
+def perception_errors(o: LfdObject, seen: np.ndarray, true: np.ndarray) -> dict:
+    """How well the camera located the object: the share found, the position error's median
+    and 95th percentile [mm] and, for a box, the yaw error's [deg] (modulo its footprint's
+    symmetry: pi, or pi / 2 for a square)."""
+    ok = np.all(np.isfinite(seen), axis=1)
+    out = {"located": float(ok.mean())}
+    if not ok.any():
+        return out
+    e_mm = 1e3 * np.hypot(*(seen[ok, :2] - true[ok, :2]).T)
+    out["position_error_mm"] = {"median": float(np.median(e_mm)),
+                                "p95": float(np.percentile(e_mm, 95))}  # fmt: skip
+    if o.shape == "box":
+        period = np.pi / 2 if np.isclose(o.size[0], o.size[1]) else np.pi
+        d = (seen[ok, 2] - true[ok, 2] + period / 2) % period - period / 2
+        e_deg = np.degrees(np.abs(d))
+        out["yaw_error_deg"] = {"median": float(np.median(e_deg)),
+                                "p95": float(np.percentile(e_deg, 95))}  # fmt: skip
+    return out
+
+
+def perception_for(cfg: Config):
+    """The ``TablePerception`` of perception.mode "learned" (None for "noise")."""
+    if cfg.perception.mode != "learned":
+        return None
+    from jaxgrasp.experiments import learned_detector, table_perception
+
+    detector = learned_detector.load(cfg.perception.detector, masks="grabcut",
+                                     score_threshold=cfg.perception.score_threshold)  # fmt: skip
+    return table_perception.TablePerception(detector, others=cfg.perception.others)
 
 
 def media(cfg: Config, out: str | Path) -> list[str]:
@@ -114,9 +189,10 @@ def media(cfg: Config, out: str | Path) -> list[str]:
     o = cfg.objects[0]
     obj = G.TrialObject(o.shape, tuple(o.size), mass=o.mass)
     rng = np.random.default_rng([cfg.seeds[0], 0, cfg.attempts[0]])
-    pose, grasp, _, _ = plan_grasps(cfg, obj, rng, cfg.chunk)
-    return film_trial(obj, grasp[0], pose[0], cfg.gripper.build(), cfg.friction, Path(out),
-                      f"trial_{o.name}")  # fmt: skip
+    eyes = perception_for(cfg)
+    plan = plan_grasps(cfg, obj, rng, cfg.chunk, eyes, o.name)
+    return film_trial(obj, plan.grasp[0], plan.pose[0], cfg.gripper.build(), cfg.friction,
+                      Path(out), f"trial_{o.name}")  # fmt: skip
 
 
 def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
@@ -131,18 +207,20 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     rows, per_object = [], {}
     total = len(cfg.objects) * sum(-(-n // cfg.chunk) for n in cfg.attempts)
     bar = tqdm(total=total, desc="lfd-grasp trials (chunks)", disable=not progress)
+    eyes = perception_for(cfg)
     for k, o in enumerate(cfg.objects):
         obj = G.TrialObject(o.shape, tuple(o.size), mass=o.mass)
         trials = G.GraspTrials(obj, gripper=gripper, friction=cfg.friction)
         per_object[o.name] = {}
         for n in cfg.attempts:
             rng = np.random.default_rng([cfg.seeds[0], k, n])
-            succ, found = [], []
+            succ, found, seen, true = [], [], [], []
             for start in range(0, n, cfg.chunk):  # fixed-size chunks: one compiled rollout
-                s, f, _ = attempt_batch(cfg, obj, trials, rng, cfg.chunk)
+                s, plan = attempt_batch(cfg, obj, trials, rng, cfg.chunk, eyes, o.name)
                 take = min(cfg.chunk, n - start)
-                succ.append(s[:take])
-                found.append(f[:take])
+                for acc, v in ((succ, s), (found, plan.found), (seen, plan.seen),
+                               (true, plan.pose)):  # fmt: skip
+                    acc.append(v[:take])
                 bar.update(1)
             succ, found = np.concatenate(succ), np.concatenate(found)
             lo, hi = wilson_interval(int(succ.sum()), n)
@@ -153,6 +231,15 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                 "ci95": [lo, hi],
                 "no_grasp_found": int((~found).sum()),
             }
+            if eyes is not None:
+                pe = perception_errors(o, np.concatenate(seen), np.concatenate(true))
+                per_object[o.name][n]["perception"] = pe
+                rows.append(common.row(f"{o.name}: located ({n} attempts)", "fraction", None,
+                                       pe["located"]))  # fmt: skip
+                if "position_error_mm" in pe:
+                    median_mm = pe["position_error_mm"]["median"]
+                    rows.append(common.row(f"{o.name}: position error, median ({n} attempts)",
+                                           "mm", None, median_mm))  # fmt: skip
             rows.append(
                 common.row(
                     f"{o.name}: grasp success, {n} attempts",
@@ -169,14 +256,21 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                     common.row(f"{o.name}: 95% CI high ({n} attempts)", "fraction", None, hi)
                 )
     bar.close()
+    if eyes is None:
+        seen_how = f"noise {1e3 * cfg.noise.position_m:.1f} mm, {cfg.noise.yaw_deg} deg"
+    else:
+        eyes.close()
+        seen_how = (f"located by the learned detector {cfg.perception.detector} on an overhead "
+                    f"render with {cfg.perception.others} other objects, colours drawn "
+                    "independently of the class")  # fmt: skip
     figures = [_figure(out, cfg, per_object)]
     scene = common.scene_media(media, cfg, out)
     setting = (
         "simulated: MJX trials of a free-floating parallel-jaw gripper (max opening "
         f"{cfg.gripper.max_opening} m), objects at random x, y in +-{cfg.workspace_half_extent_m}"
         " m and random yaw, grasps by jg.grasp.antipodal_grasps on the silhouette at the "
-        f"perceived pose (noise {1e3 * cfg.noise.position_m:.1f} mm, {cfg.noise.yaw_deg} deg), "
-        f"friction {cfg.friction}; no learned policy (paper B's GraspNet is not used)"
+        f"perceived pose ({seen_how}), friction {cfg.friction}; no learned policy (paper B's "
+        "GraspNet is not used)"
     )
     result = common.results_document(
         "lfd-grasp",

@@ -16,9 +16,14 @@ from jaxgrasp.perception.camera import (
 )
 from jaxgrasp.perception.detect import ColourDetector, Detection, Detector
 from jaxgrasp.perception.enhance import clahe
-from jaxgrasp.perception.geometry import ShapeMoments, orientation_class, shape_moments
+from jaxgrasp.perception.geometry import (
+    ShapeMoments,
+    long_side_angle,
+    orientation_class,
+    shape_moments,
+)
 from jaxgrasp.perception.localize import TopFace, stereo_depth, top_face
-from jaxgrasp.perception.segment import clean_mask, largest_contour, otsu_mask
+from jaxgrasp.perception.segment import clean_mask, largest_contour, mask_in_box, otsu_mask
 from jaxgrasp.perception.stereo import (
     block_matching_disparity,
     depth_from_disparity,
@@ -48,6 +53,8 @@ __all__ = [
     "fov_from_dfov",
     "homography",
     "largest_contour",
+    "long_side_angle",
+    "mask_in_box",
     "num_disparities_for_baseline",
     "orientation_class",
     "otsu_mask",

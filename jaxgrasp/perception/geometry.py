@@ -110,3 +110,18 @@ def _contour_moments(pts: np.ndarray) -> ShapeMoments:
     if m00 < 0:  # clockwise polygon: flip every integral
         m00, m10, m01, m20, m02, m11 = -m00, -m10, -m01, -m20, -m02, -m11
     return _from_raw(m00, m10, m01, m20, m02, m11)
+
+
+def long_side_angle(mask: np.ndarray) -> float:
+    """Angle [rad, (-pi/2, pi/2]] of the longer side of the smallest rotated rectangle around
+    the mask's largest region (``cv2.minAreaRect``), image axes (x right, y down, so positive
+    angles turn from x towards y). Unlike the moments' major axis it is defined for a square
+    too (modulo pi/2), which a gripper aligned to a box's faces needs."""
+    import cv2
+
+    from jaxgrasp.perception.segment import largest_contour
+
+    contour = largest_contour(mask).astype(np.float32)
+    _, (w, h), angle_deg = cv2.minAreaRect(contour)
+    a = np.radians(angle_deg if w >= h else angle_deg + 90.0)
+    return float(np.pi / 2 - (np.pi / 2 - a) % np.pi)  # wrap to (-pi/2, pi/2]

@@ -1,5 +1,6 @@
-"""Mask post-processing and contours (paper C, Sec. 3.1.3 and 3.2.1): Otsu threshold, opening and
-closing, Gaussian blur of the mask, the largest contour with CHAIN_APPROX_NONE or _SIMPLE."""
+"""Masks and contours: Otsu threshold, opening and closing, Gaussian blur of the mask, the
+largest contour with CHAIN_APPROX_NONE or _SIMPLE (paper C, Sec. 3.1.3 and 3.2.1), and the
+object's mask inside a detector's box (GrabCut)."""
 
 import cv2
 import numpy as np
@@ -53,3 +54,50 @@ def largest_contour(mask: np.ndarray, *, approx: str = "none") -> np.ndarray:
         raise ValueError("mask has no contour")
     best = max(contours, key=cv2.contourArea)
     return best.reshape(-1, 2).astype(np.int32)
+
+
+def mask_in_box(
+    rgb: np.ndarray, bbox: tuple, *, margin_px: int = 8, iterations: int = 4
+) -> np.ndarray:
+    """The object's mask (H, W) bool inside a detector's box, for box detectors that give no
+    outline: OpenCV's GrabCut, initialised with the box (outside it: background; inside:
+    probably foreground), on a crop of the box grown by ``margin_px`` so that the colour model
+    of the background sees the surface around the object. The largest connected region is
+    kept; an empty result falls back to the box itself.
+
+    Args:
+      rgb: (H, W, 3) uint8.
+      bbox: (x, y, w, h) [px] (``Detection.bbox``).
+      margin_px: background border around the box [px].
+      iterations: GrabCut iterations.
+    """
+    img = checks.image(rgb, "rgb", channels=(3,))
+    H, W = img.shape[:2]
+    try:
+        x, y, w, h = (int(round(float(v))) for v in bbox)
+    except (TypeError, ValueError):
+        raise ValueError(f"bbox must be (x, y, w, h), got {bbox!r}") from None
+    x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, W), min(y + h, H)
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        raise ValueError(f"bbox must cover at least 2 x 2 pixels of the image, got {bbox!r}")
+    if int(margin_px) < 1 or int(iterations) < 1:
+        raise ValueError(f"margin_px and iterations must be >= 1, got {margin_px}, {iterations}")
+    m = int(margin_px)
+    cx0, cy0, cx1, cy1 = max(x0 - m, 0), max(y0 - m, 0), min(x1 + m, W), min(y1 + m, H)
+    crop = np.ascontiguousarray(img[cy0:cy1, cx0:cx1, ::-1])  # GrabCut models BGR colours
+    out = np.zeros((H, W), bool)
+    rect = (x0 - cx0, y0 - cy0, x1 - x0, y1 - y0)
+    if rect[2] >= crop.shape[1] - 1 and rect[3] >= crop.shape[0] - 1:
+        out[y0:y1, x0:x1] = True  # a box filling the image leaves no background to model
+        return out
+    gc = np.zeros(crop.shape[:2], np.uint8)
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.grabCut(crop, gc, rect, bgd, fgd, int(iterations), cv2.GC_INIT_WITH_RECT)
+    fg = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD)).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    if n < 2:
+        out[y0:y1, x0:x1] = True
+        return out
+    keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    out[cy0:cy1, cx0:cx1] = labels == keep
+    return out

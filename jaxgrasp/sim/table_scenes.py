@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import colorsys
 import dataclasses
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
+from jaxgrasp.perception.camera import PinholeCamera
 from jaxgrasp.sim import detection_data as dd
 from jaxgrasp.sim.clutter_objects import Part
 from jaxgrasp.sim.mjcf import format_numbers as nums
@@ -136,6 +138,40 @@ def table_mjcf(objects, width: int, height: int, fovy_deg: float) -> str:
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class TopCamera:
+    """The overhead camera of one image: position (3,) [m, table frame: z up, origin at the
+    table centre], yaw about the vertical [rad] and its pinhole model. It looks straight down:
+    image x along the camera's x (the table's x at yaw 0), image y along its -y."""
+
+    position_m: np.ndarray
+    yaw_rad: float
+    pinhole: PinholeCamera
+
+    def table_point(self, uv, z_m) -> np.ndarray:
+        """(..., 2) pixels -> (..., 3) points [m] of the horizontal plane at height ``z_m``
+        (scalar or (...)) that they see."""
+        uv = np.asarray(uv, np.float64)
+        depth = self.position_m[2] - np.broadcast_to(np.asarray(z_m, np.float64), uv.shape[:-1])
+        if np.any(depth <= 0):
+            raise ValueError("z_m must lie below the camera")
+        p = self.pinhole.backproject(uv, depth)  # optical frame: x right, y down, z forward
+        x_cam, y_cam = p[..., 0], -p[..., 1]  # the MuJoCo camera frame: y up, looking along -z
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        x = self.position_m[0] + c * x_cam - s * y_cam
+        y = self.position_m[1] + s * x_cam + c * y_cam
+        return np.stack([x, y, self.position_m[2] - depth], axis=-1)
+
+
+class TableView(NamedTuple):
+    """One rendered image: rgb (H, W, 3) uint8, its annotation dicts (COCO, with masks) and
+    the camera that took it."""
+
+    rgb: np.ndarray
+    annotations: list
+    camera: TopCamera
+
+
 class TableRenderer:
     """Renders randomised overhead images of a table scene with their instance annotations
     (the interface of ``detection_data.TrayRenderer``: ``sample(rng, r)``, ``class_names``).
@@ -174,10 +210,15 @@ class TableRenderer:
                 g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"obj{i}_p{k}")
                 self._geom_label[g] = (i, self.class_names.index(label))
 
-    def _place(self, rng: np.random.Generator, n: int) -> list[int]:
-        """Choose n objects and place them apart; returns the indices placed."""
-        chosen = sorted(rng.choice(len(self.objects), n, replace=False).tolist())
-        placed, centres = [], []
+    def _place(self, rng: np.random.Generator, n: int, fixed: dict | None = None) -> list[int]:
+        """Place the objects of ``fixed`` (index -> (x, y, yaw) [m, rad]) there and n others
+        at random, apart from each other and from the fixed ones; returns the indices placed."""
+        fixed = fixed or {}
+        rest = [i for i in range(len(self.objects)) if i not in fixed]
+        n = min(n, len(rest))
+        chosen = sorted(rng.choice(rest, n, replace=False).tolist())
+        poses = {i: (np.asarray(p[:2], float), float(p[2])) for i, p in fixed.items()}
+        centres = [(xy, self.objects[i].radius) for i, (xy, _) in poses.items()]
         w = self.workspace_half_m
         for i in chosen:
             r = self.objects[i].radius
@@ -188,29 +229,52 @@ class TableRenderer:
             else:
                 continue
             centres.append((xy, r))
-            placed.append(i)
+            poses[i] = (xy, None)
+        for i in sorted(poses):  # yaws after positions, in index order
+            if poses[i][1] is None:
+                poses[i] = (poses[i][0], rng.uniform(-np.pi, np.pi))
         self.data.qpos[:] = 0.0
         for i in range(len(self.objects)):
             adr = self.model.jnt_qposadr[self.model.body_jntadr[self.model.body(f"obj{i}").id]]
-            if i in placed:
-                xy, _ = centres[placed.index(i)]
-                yaw = rng.uniform(-np.pi, np.pi)
+            if i in poses:
+                xy, yaw = poses[i]
                 pos = [*xy, self.objects[i].half_height]
                 quat = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
             else:
                 pos, quat = [0.0, 0.0, -1.0], [1.0, 0.0, 0.0, 0.0]
             self.data.qpos[adr : adr + 7] = [*pos, *quat]
         mujoco.mj_forward(self.model, self.data)
-        return placed
+        return sorted(poses)
 
     def sample(self, rng: np.random.Generator, r) -> tuple:
         """One image: (rgb (H, W, 3) uint8, [annotation dicts]) as ``TrayRenderer.sample``; one
         annotation per (object, label) with enough visible pixels."""
-        m = self.model
-        lo, hi = r.objects
         N = len(self.objects)  # r.objects, capped at the catalogue's size
-        n = int(rng.integers(min(lo, N), min(hi, N) + 1))
-        placed = self._place(rng, n)
+        lo, hi = r.objects
+        placed = self._place(rng, int(rng.integers(min(lo, N), min(hi, N) + 1)))
+        view = self._shoot(rng, r, placed)
+        return view.rgb, view.annotations
+
+    def view(self, rng: np.random.Generator, r, poses: dict, others: int = 0) -> TableView:
+        """One image of the named objects at ``poses`` (name -> (x, y, yaw) [m, rad] on the
+        table) and ``others`` more at random, under randomisation ``r``: a ``TableView`` with
+        the camera it was taken with (what a calibrated cell knows)."""
+        names = [o.name for o in self.objects]
+        fixed = {}
+        for name, pose in poses.items():
+            if name not in names:
+                raise ValueError(f"poses: unknown object {name!r}; the catalogue has {names}")
+            p = np.asarray(pose, float)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise ValueError(f"poses[{name!r}] must be a finite (x, y, yaw), got {pose!r}")
+            fixed[names.index(name)] = p
+        if int(others) < 0:
+            raise ValueError(f"others must be >= 0, got {others}")
+        return self._shoot(rng, r, self._place(rng, int(others), fixed))
+
+    def _shoot(self, rng: np.random.Generator, r, placed: list[int]) -> TableView:
+        """Colours, lights and camera drawn from ``r``; the image, its annotations, the camera."""
+        m = self.model
         lo_h, hi_h = r.hue_deg
         band = (lo_h, hi_h) if lo_h < hi_h else (lo_h, hi_h + 360.0)  # lo > hi: through 360
         for i in range(len(self.objects)):
@@ -245,7 +309,11 @@ class TableRenderer:
                 mask = (owner[..., 0] == i) & (owner[..., 1] == c)
                 if int(mask.sum()) >= self.min_visible_px:
                     anns.append(dd.annotation(self.class_names[c], mask))
-        return rgb, anns
+        H, W = rgb.shape[:2]
+        f = (H / 2) / np.tan(np.radians(m.cam_fovy[self._cam]) / 2)
+        pinhole = PinholeCamera(W, H, float(f), float(f), (W - 1) / 2, (H - 1) / 2)
+        camera = TopCamera(m.cam_pos[self._cam].copy(), float(yaw), pinhole)
+        return TableView(rgb, anns, camera)
 
     def close(self) -> None:
         self._renderer.close()
