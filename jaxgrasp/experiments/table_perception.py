@@ -7,10 +7,11 @@ calibrated cell knows it) to the horizontal plane of the object's top face, and 
 outline's longer side (``perception.long_side_angle``; for a square footprint, modulo pi / 2).
 The plane suits GrabCut's outlines, which keep the lit top face and little of the shaded sides:
 on paper B's four objects up to 0.1 m off the table centre their centroids put back at the top
-face land 0.1-1.1 mm (medians) from the objects' centres, at three quarters of the height
-0.7-2.7 mm. (MuJoCo's true silhouettes, sides included, are best put back at three quarters of
-the height: 0.1-0.7 mm, against 0.7-2.5 mm at the top face.) A target the detector misses, or
-names wrong, is not found: the attempt fails for perception.
+face land 0.2-1.5 mm (medians per object) from the objects' centres, at three quarters of the
+height 0.7-2.4 mm; the cylinder, tallest, decides it (0.16 against 2.4 mm). (MuJoCo's true
+silhouettes, sides included, are best put back at three quarters of the height: 0.2-0.7 mm,
+against 0.7-2.6 mm at the top face.) ``experiments/table_plane_check.py`` measures these.
+A target the detector misses, or names wrong, is not found: the attempt fails for perception.
 """
 
 from __future__ import annotations
