@@ -152,6 +152,8 @@ class TopCamera:
         """(..., 2) pixels -> (..., 3) points [m] of the horizontal plane at height ``z_m``
         (scalar or (...)) that they see."""
         uv = np.asarray(uv, np.float64)
+        if uv.shape[-1:] != (2,) or not np.all(np.isfinite(uv)):
+            raise ValueError(f"uv must be finite pixels of shape (..., 2), got shape {uv.shape}")
         depth = self.position_m[2] - np.broadcast_to(np.asarray(z_m, np.float64), uv.shape[:-1])
         if np.any(depth <= 0):
             raise ValueError("z_m must lie below the camera")
