@@ -29,8 +29,26 @@ def test_zero_saturation_gives_grey_and_jitter_stays_in_range():
     assert not np.allclose(out, strong(jax.random.key(1), IMAGES))
 
 
+def test_ground_relight_scales_the_ground_to_its_level_and_keeps_the_objects():
+    images = jnp.full((2, 8, 8, 3), 0.2, jnp.float32).at[:, 2:5, 2:5].set(0.6)
+    images = images.at[:, 6, :].set(0.1)  # a shadow row: half the ground's grey
+    fg = jnp.zeros((2, 8, 8), bool).at[:, 2:5, 2:5].set(True)
+    out = augment.GroundRelight(1.0, level=(0.8, 0.8), tint=0.0)(KEY, images, fg)
+    np.testing.assert_allclose(out[:, 2:5, 2:5], 0.6, atol=1e-6)  # objects untouched
+    ground = ~np.asarray(fg)
+    np.testing.assert_allclose(np.asarray(out)[ground].mean(), 0.8, atol=1e-5)
+    # the ground is scaled, not replaced: the shadow stays half as bright as the rest
+    np.testing.assert_allclose(out[:, 6, 0] / out[:, 0, 0], 0.5, atol=1e-5)
+    never = augment.GroundRelight(0.0)(KEY, images, fg)
+    np.testing.assert_array_equal(never, images)
+
+
 def test_bad_ranges_are_refused():
     with pytest.raises(ValueError, match="invert_probability"):
         augment.ColourJitter(invert_probability=1.5)
     with pytest.raises(ValueError, match="contrast"):
         augment.ColourJitter(contrast=(1.2, 0.8))
+    with pytest.raises(ValueError, match="level"):
+        augment.GroundRelight(level=(0.0, 0.5))
+    with pytest.raises(ValueError, match="probability"):
+        augment.GroundRelight(probability=-0.1)

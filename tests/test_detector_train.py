@@ -5,20 +5,22 @@ import jax
 import numpy as np
 import pytest
 
+from jaxgrasp.learning import augment, ssd, yolo
 from jaxgrasp.learning import detector_train as dt
-from jaxgrasp.learning import ssd, yolo
 
 
 def _data(n=8, side=32, seed=0):
     rng = np.random.default_rng(seed)
     images = rng.uniform(0, 0.3, (n, side, side, 3)).astype(np.float32)
     b = np.zeros((n, 2, 4), np.float32)
+    fg = np.zeros((n, side, side), bool)
     for i in range(n):
         x, y = rng.integers(2, 18, 2)
         images[i, y : y + 10, x : x + 10] = 0.9
+        fg[i, y : y + 10, x : x + 10] = True
         b[i, 0] = np.array([x, y, x + 10, y + 10]) / side
     valid = np.array([[True, False]] * n)
-    return dt.Dataset(images, b, np.zeros((n, 2), np.int32), valid)
+    return dt.Dataset(images, b, np.zeros((n, 2), np.int32), valid, fg)
 
 
 class _Killed(Exception):
@@ -37,8 +39,11 @@ def _specs():
 # the trainer is one code path for both specs; YOLO's compile makes its case slow (~45 s)
 @pytest.mark.parametrize("kind", ["ssd", pytest.param("yolo", marks=pytest.mark.slow)])
 def test_a_killed_run_resumes_to_the_same_parameters(tmp_path, kind):
+    # with every random augmentation on, so the resumed run must redraw them all alike
     s = dt.DetectorSettings(epochs=4, batch_size=4, checkpoint_every=1, optimiser="sgdm",
-                            learning_rate=0.01)  # fmt: skip
+                            learning_rate=0.01, flip_vertical=True,
+                            colour_jitter=augment.ColourJitter(invert_probability=0.25),
+                            ground_relight=augment.GroundRelight())  # fmt: skip
     trainer = dt.DetectorTrainer(_specs()[kind], s)
     full, losses = trainer.fit(0, _data(), progress=False)
 
@@ -63,6 +68,7 @@ def test_a_killed_run_resumes_to_the_same_parameters(tmp_path, kind):
         (lambda d: d._replace(labels=d.labels + 3), "class indices"),
         (lambda d: d._replace(boxes=d.boxes[..., ::-1].copy()), "x1 > x0"),
         (lambda d: d._replace(valid=d.valid[:, :1]), "labels and valid"),
+        (lambda d: d._replace(foreground=np.zeros((8, 32, 32))), "foreground must be bool"),
     ],
 )
 def test_bad_data_is_refused(change, match):
@@ -78,3 +84,7 @@ def test_bad_settings_are_refused():
     trainer = dt.DetectorTrainer(_specs()["ssd"], dt.DetectorSettings(batch_size=64))
     with pytest.raises(ValueError, match="batch_size 64 is larger"):
         trainer.fit(0, _data(), progress=False)
+    relit = dt.DetectorSettings(ground_relight=augment.GroundRelight())
+    with pytest.raises(ValueError, match="foreground masks"):
+        dt.DetectorTrainer(_specs()["ssd"], relit).fit(0, _data()._replace(foreground=None),
+                                                        progress=False)  # fmt: skip

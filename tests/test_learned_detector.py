@@ -43,6 +43,30 @@ def test_coco_files_become_training_arrays(rendered):
         ld.load_training_arrays(rendered, 64, max_boxes=1)
 
 
+@needs_egl
+def test_foreground_is_the_union_of_the_instance_masks(rendered, tmp_path):
+    from pycocotools import mask as mask_utils
+
+    data, _ = ld.load_training_arrays(rendered, 64, foreground=True)
+    coco = json.loads(rendered.read_text())
+    assert data.foreground.shape == (3, 64, 64) and data.foreground.dtype == bool
+    for n, im in enumerate(coco["images"]):
+        union = np.zeros((im["height"], im["width"]), bool)
+        for a in coco["annotations"]:
+            if a["image_id"] == im["id"]:
+                rle = {**a["segmentation"], "counts": a["segmentation"]["counts"].encode()}
+                union |= mask_utils.decode(rle).astype(bool)
+        # each mask pixel fraction survives the resize to within a few pixels of 64 x 64
+        assert abs(data.foreground[n].mean() - union.mean()) < 0.01
+        assert data.foreground[n].any()
+    assert ld.load_training_arrays(rendered, 64)[0].foreground is None
+    coco["annotations"][0]["segmentation"]["counts"] = 17  # not an RLE string
+    bad = rendered.parent / "bad.json"
+    bad.write_text(json.dumps(coco))
+    with pytest.raises(ValueError, match="corrupt RLE"):
+        ld.load_training_arrays(bad, 64, foreground=True)
+
+
 def test_images_outside_the_dataset_folder_are_refused(tmp_path):
     data = {
         "images": [{"id": 1, "file_name": "../secret.png", "width": 4, "height": 4}],

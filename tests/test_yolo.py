@@ -44,6 +44,22 @@ def test_objects_go_to_the_anchor_and_cell_that_fit_them():
     assert int(t2.label[0, 2]) == 0
 
 
+def test_match_ratio_adds_every_anchor_within_the_ratio():
+    mid = [0.3, 0.3, 0.5, 0.5]  # centre (0.4, 0.4), 0.2 x 0.2: best anchor 0.1 (fine head)
+    one = _spec().assign(*_gt((mid, 1)))
+    assert np.flatnonzero(np.asarray(one.positive[0])).tolist() == [4 + 1 * 4 + 1]
+    # within a factor 3 of both anchors (0.5 / 0.2 = 2.5, 0.2 / 0.1 = 2): coarse cell (0, 0) too
+    both = _spec(match_ratio=3.0).assign(*_gt((mid, 1)))
+    assert np.flatnonzero(np.asarray(both.positive[0])).tolist() == [0, 4 + 1 * 4 + 1]
+    np.testing.assert_allclose(both.txy[0, 0], [0.8, 0.8], atol=1e-6)
+    np.testing.assert_allclose(both.twh[0, 0], np.log([0.4, 0.4]), atol=1e-6)
+    # a ratio of 2.2 takes the fine anchor (2.0) and not the coarse one (2.5)
+    fine = _spec(match_ratio=2.2).assign(*_gt((mid, 1)))
+    assert np.flatnonzero(np.asarray(fine.positive[0])).tolist() == [4 + 1 * 4 + 1]
+    with pytest.raises(ValueError, match="match_ratio"):
+        _spec(match_ratio=1.0)
+
+
 def _np_loss(raw, t, lam, ignore_iou, spec):
     sig = 1 / (1 + np.exp(-raw))
     sl = spec.slots

@@ -49,6 +49,7 @@ class ModelConfig:
     head_strides: list[int] = dataclasses.field(default_factory=lambda: [16, 8])  # yolo
     anchors_per_cell: int = 3  # yolo (paper B: 1); ssd: boxes per cell (paper D: 4)
     class_balanced: bool = True  # yolo: eq. 16's weights (paper A); false: plain cross entropy
+    match_ratio: float | None = None  # yolo: None, one slot per object; r: YOLOv5's anchor rule
     aspect_ratios: list[float] = dataclasses.field(default_factory=lambda: [1.0, 2.0, 0.5])  # ssd
 
     def __post_init__(self):
@@ -67,6 +68,7 @@ class TrainConfig:
     flip_vertical: bool = False
     colour_jitter: bool = False  # photometric augmentation (learning.augment.ColourJitter)
     invert_probability: float = 0.0  # with colour_jitter: images inverted this often
+    ground_relight: float = 0.0  # probability of learning.augment.GroundRelight per image
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +91,9 @@ class Config:
             raise ValueError(f"paper must be 'a', 'b' or 'd', got {self.paper!r}")
         if not self.train.optimisers:
             raise ValueError("train.optimisers must name at least one optimiser")
+        if not 0.0 <= self.train.ground_relight <= 1.0:
+            raise ValueError(f"train.ground_relight must be in [0, 1], got "
+                             f"{self.train.ground_relight}")  # fmt: skip
 
 
 def _render(cfg: Config, out: Path, progress: bool) -> dict[str, Path]:
@@ -124,7 +129,8 @@ def build_spec(m: ModelConfig, num_classes: int, train):
     wh = (train.boxes[..., 2:] - train.boxes[..., :2])[v]
     anchors = yolo.anchor_shapes(wh, len(m.head_strides), m.anchors_per_cell)
     lam = yolo.class_weights(train.labels, v, num_classes) if m.class_balanced else None
-    return yolo.YOLOSpec(model, m.image_side, anchors, class_weights=lam)
+    return yolo.YOLOSpec(model, m.image_side, anchors, class_weights=lam,
+                         match_ratio=m.match_ratio)  # fmt: skip
 
 
 def _detections(detector, dataset: dict, folder: Path, class_ids: list[int], batch: int = 16):
@@ -169,10 +175,12 @@ def _train(cfg, spec, data, optimiser, seed, ckpt: Path, progress: bool):
     jitter = (
         augment.ColourJitter(invert_probability=t.invert_probability) if t.colour_jitter else None
     )
+    relight = augment.GroundRelight(t.ground_relight) if t.ground_relight > 0 else None
     settings = dt.DetectorSettings(epochs=t.epochs, batch_size=t.batch_size,
                                    learning_rate=t.learning_rate, optimiser=optimiser,
                                    checkpoint_every=t.checkpoint_every, schedule=t.schedule,
-                                   flip_vertical=t.flip_vertical, colour_jitter=jitter)  # fmt: skip
+                                   flip_vertical=t.flip_vertical, colour_jitter=jitter,
+                                   ground_relight=relight)  # fmt: skip
     start = time.perf_counter()
     variables, losses = dt.DetectorTrainer(spec, settings).fit(
         seed, data, checkpoint_dir=ckpt, progress=progress
@@ -246,7 +254,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     sets = _render(cfg, out, progress)
     render_s = time.perf_counter() - t0
     m = cfg.model
-    train, names = ld.load_training_arrays(sets["train"], m.image_side, cfg.data.max_boxes)
+    train, names = ld.load_training_arrays(sets["train"], m.image_side, cfg.data.max_boxes,
+                                           foreground=cfg.train.ground_relight > 0)  # fmt: skip
     cats = sorted(coco.load_dataset(sets["train"])["categories"], key=lambda c: c["id"])
     class_ids = [c["id"] for c in cats]
     test_set = coco.load_dataset(sets["test"])
@@ -304,8 +313,9 @@ def _parallel(cfg, train, names, class_ids, sets, out: Path, progress: bool) -> 
     for k, name in enumerate(names):
         has = np.any(train.valid & (train.labels == k), 1)
         mine = train.valid & (train.labels == k)
+        fg = None if train.foreground is None else train.foreground[has]
         data = dt.Dataset(train.images[has], train.boxes[has], np.zeros_like(train.labels[has]),
-                          mine[has])  # fmt: skip
+                          mine[has], fg)  # fmt: skip
         spec = build_spec(cfg.model, 1, data)
         variables, _, s = _train(cfg, spec, data, optimiser, seed,
                                  out / "checkpoints" / f"parallel_{name}", progress)  # fmt: skip

@@ -23,11 +23,13 @@ from jaxgrasp.perception.detect import Detection
 
 
 def load_training_arrays(
-    annotations: str | Path, image_side: int, max_boxes: int = 16
+    annotations: str | Path, image_side: int, max_boxes: int = 16, foreground: bool = False
 ) -> tuple[detector_train.Dataset, list[str]]:
     """Read a COCO dataset (``coco.load_dataset``; images relative to its folder) into a
     ``detector_train.Dataset`` at ``image_side`` px and the class names (category order).
-    Objects beyond ``max_boxes`` in an image raise ValueError (raise the limit)."""
+    Objects beyond ``max_boxes`` in an image raise ValueError (raise the limit). With
+    ``foreground``, also the union of each image's instance masks (RLE segmentations, which
+    every annotation must then carry) at ``image_side`` px."""
     path = Path(annotations)
     data = coco.load_dataset(path)
     cats = sorted(data["categories"], key=lambda c: c["id"])
@@ -40,6 +42,7 @@ def load_training_arrays(
     boxes = np.zeros((N, max_boxes, 4), np.float32)
     labels = np.zeros((N, max_boxes), np.int32)
     valid = np.zeros((N, max_boxes), bool)
+    fg = np.zeros((N, S, S), bool) if foreground else None
     for n, im in enumerate(data["images"]):
         file = (path.parent / im["file_name"]).resolve()
         if path.parent.resolve() not in file.parents:
@@ -58,7 +61,25 @@ def load_training_arrays(
             W, H = im["width"], im["height"]
             boxes[n, k] = [x / W, y / H, (x + w) / W, (y + h) / H]
             labels[n, k], valid[n, k] = index[a["category_id"]], True
-    return detector_train.Dataset(images, boxes, labels, valid), [c["name"] for c in cats]
+        if fg is not None:
+            fg[n] = _union_mask(path, anns, im["width"], im["height"], S)
+    return detector_train.Dataset(images, boxes, labels, valid, fg), [c["name"] for c in cats]
+
+
+def _union_mask(path: Path, anns: list, width: int, height: int, side: int) -> np.ndarray:
+    # (side, side) bool: any of the annotations' RLE masks, resized as the image is
+    from pycocotools import mask as mask_utils
+
+    union = np.zeros((height, width), np.uint8)
+    for a in anns:
+        rle = a.get("segmentation")
+        if not isinstance(rle, dict) or list(rle.get("size", [])) != [height, width]:
+            raise ValueError(f"{path}: annotation {a['id']} has no RLE mask of the image's size")
+        try:
+            union |= mask_utils.decode({"size": rle["size"], "counts": rle["counts"].encode()})
+        except (KeyError, AttributeError, TypeError, ValueError) as err:
+            raise ValueError(f"{path}: annotation {a['id']} has a corrupt RLE mask") from err
+    return cv2.resize(union, (side, side), interpolation=cv2.INTER_NEAREST).astype(bool)
 
 
 class LearnedDetector:
@@ -158,12 +179,14 @@ def _describe(spec: detector_train.Spec) -> dict:
                 "scales": [float(v) for v in spec.scales], "box_weight": float(spec.box_weight),
                 "aspect_ratios": [float(v) for v in spec.aspect_ratios]}  # fmt: skip
     if isinstance(spec, yolo.YOLOSpec):
+        ratio = None if spec.match_ratio is None else float(spec.match_ratio)
         return {"kind": "yolo", "num_classes": m.num_classes,
                 "anchors_per_cell": m.anchors_per_cell, "head_strides": list(m.head_strides),
                 "backbone": m.backbone, "width": m.width, "image_side": int(spec.image_side),
                 "anchors_wh": np.asarray(spec.anchors_wh, float).tolist(),
                 "class_weights": np.asarray(spec.lam, float).tolist(),
-                "ignore_iou": float(spec.ignore_iou)}  # fmt: skip
+                "ignore_iou": float(spec.ignore_iou),
+                "match_ratio": ratio}  # fmt: skip
     raise ValueError(f"spec must be an ssd.SSDSpec or yolo.YOLOSpec, got {type(spec).__name__}")
 
 
@@ -182,7 +205,7 @@ def _rebuild(d: dict) -> detector_train.Spec:
             return yolo.YOLOSpec(model, int(d["image_side"]),
                                  np.asarray(d["anchors_wh"], np.float32),
                                  np.asarray(d["class_weights"], np.float32),
-                                 float(d["ignore_iou"]))  # fmt: skip
+                                 float(d["ignore_iou"]), d.get("match_ratio"))  # fmt: skip
     except (KeyError, TypeError) as e:
         raise ValueError(f"detector.json: spec is malformed ({e!r})") from None
     raise ValueError(f"detector.json: kind must be 'ssd' or 'yolo', got {d.get('kind')!r}")

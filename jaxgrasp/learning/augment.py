@@ -4,6 +4,12 @@ Paper A trains with "colour jitter augmentation in HSV space"; here, per image: 
 contrast, saturation and hue jitter (dm-pix's random_* ops), and with a small probability the
 image inverted (RandAugment's Invert), which teaches a detector that an object may be darker
 than its background as well as brighter. Boxes do not change.
+
+``GroundRelight`` uses the renders' instance masks: it rescales the ground (every pixel outside
+the objects) to a random grey level and tint while the objects keep theirs. Shadows stay
+shadows (the ground is scaled, not replaced), so a detector trained on dark tables also sees
+dark objects and their shadows on bright ones; inverting the whole image cannot give that (it
+turns shadows bright).
 """
 
 from __future__ import annotations
@@ -49,3 +55,39 @@ class ColourJitter:
             return jnp.clip(jnp.where(invert, 1.0 - im, im), 0.0, 1.0)
 
         return jax.vmap(one)(jax.random.split(key, images.shape[0]), images)
+
+
+@dataclasses.dataclass(frozen=True)
+class GroundRelight:
+    """With ``probability`` per image, the ground (pixels outside the foreground mask) scaled so
+    that its mean grey level becomes a draw from ``level`` (lo, hi) in [0, 1], each channel by a
+    further factor 1 +- ``tint``; foreground pixels unchanged."""
+
+    probability: float = 0.5
+    level: tuple = (0.05, 0.95)
+    tint: float = 0.1
+
+    def __post_init__(self):
+        lo, hi = self.level
+        if not (0.0 <= self.probability <= 1.0):
+            raise ValueError(f"probability must be in [0, 1], got {self.probability}")
+        if not 0.0 < lo <= hi <= 1.0:
+            raise ValueError(f"level must be (lo, hi) with 0 < lo <= hi <= 1, got {self.level}")
+        if not 0.0 <= self.tint < 1.0:
+            raise ValueError(f"tint must be in [0, 1), got {self.tint}")
+
+    def __call__(self, key: jax.Array, images: jax.Array, foreground: jax.Array) -> jax.Array:
+        """images (B, H, W, 3) in [0, 1], foreground (B, H, W) bool -> relit images."""
+
+        def one(k, im, fg):
+            kp, kl, kt = jax.random.split(k, 3)
+            ground = ~fg[..., None]
+            n = jnp.maximum(jnp.sum(ground), 1)
+            mean = jnp.sum(jnp.where(ground, im, 0.0)) / (3 * n)  # the ground's mean grey
+            target = jax.random.uniform(kl, (), minval=self.level[0], maxval=self.level[1])
+            tint = 1.0 + jax.random.uniform(kt, (3,), minval=-self.tint, maxval=self.tint)
+            relit = jnp.clip(im * (target / jnp.maximum(mean, 1e-3)) * tint, 0.0, 1.0)
+            apply = jax.random.bernoulli(kp, self.probability)
+            return jnp.where(apply & ground, relit, im)
+
+        return jax.vmap(one)(jax.random.split(key, images.shape[0]), images, foreground)

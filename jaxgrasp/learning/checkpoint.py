@@ -20,9 +20,9 @@ class Checkpoints:
     def __init__(self, folder: str | os.PathLike):
         import orbax.checkpoint as ocp
 
-        self._ocp = ocp
+        self._ocp, self._folder = ocp, os.path.abspath(folder)
         self._mngr = ocp.CheckpointManager(
-            os.path.abspath(folder),
+            self._folder,
             options=ocp.CheckpointManagerOptions(
                 max_to_keep=2, create=True, enable_async_checkpointing=False
             ),
@@ -41,7 +41,15 @@ class Checkpoints:
         step = self._mngr.latest_step()
         if step is None:
             raise FileNotFoundError("no checkpoint to restore")
-        state = self._mngr.restore(step, args=self._ocp.args.StandardRestore(like))
+        try:
+            state = self._mngr.restore(step, args=self._ocp.args.StandardRestore(like))
+        except (ValueError, TypeError, KeyError) as err:
+            # a folder left by a run of another model or setting: say so, not orbax's trace
+            raise ValueError(
+                f"{self._folder}: checkpoint {step} does not fit this run's state (written by a "
+                f"different model or settings?); remove the folder or train into another one. "
+                f"({type(err).__name__}: {str(err)[:200]})"
+            ) from err
         return jax.tree.map(jnp.asarray, jax.device_get(state))
 
     def save(self, step: int, state: Any) -> None:

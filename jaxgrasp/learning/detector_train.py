@@ -44,6 +44,7 @@ class DetectorSettings:
     flip_vertical: bool = False  # and vertical ones (top-down views: any yaw is as likely)
     schedule: str = "constant"  # or "cosine": a 1-epoch linear warm-up, then cosine to 0
     colour_jitter: augment.ColourJitter | None = None  # photometric augmentation, per image
+    ground_relight: augment.GroundRelight | None = None  # needs the dataset's foreground masks
 
     def __post_init__(self):
         for name in ("epochs", "batch_size", "checkpoint_every"):
@@ -76,6 +77,7 @@ class Dataset(NamedTuple):
     boxes: np.ndarray  # (N, M, 4) corners, image fractions
     labels: np.ndarray  # (N, M) int, 0-based class
     valid: np.ndarray  # (N, M) bool
+    foreground: np.ndarray | None = None  # (N, S, S) bool: any object's mask (ground relight)
 
 
 def check_dataset(d: Dataset, num_classes: int) -> Dataset:
@@ -96,8 +98,13 @@ def check_dataset(d: Dataset, num_classes: int) -> Dataset:
     bv = b[v.astype(bool)]
     if not np.all(np.isfinite(bv)) or np.any(bv[:, 2:] <= bv[:, :2]):
         raise ValueError("valid boxes must be finite corners with x1 > x0 and y1 > y0")
+    fg = d.foreground
+    if fg is not None:
+        fg = np.asarray(fg)
+        if fg.shape != im.shape[:3] or fg.dtype != bool:
+            raise ValueError(f"foreground must be bool {im.shape[:3]}, got {fg.dtype} {fg.shape}")
     return Dataset(im.astype(np.float32), b.astype(np.float32), lab.astype(np.int32),
-                   v.astype(bool))  # fmt: skip
+                   v.astype(bool), fg)  # fmt: skip
 
 
 Spec = ssd.SSDSpec | yolo.YOLOSpec
@@ -130,6 +137,8 @@ class DetectorTrainer:
 
     def _step_impl(self, variables, opt_state, data: Dataset, ids, key):
         imgs, bx = data.images[ids], data.boxes[ids]
+        if self.s.ground_relight is not None:  # before the flips: the masks are unflipped
+            imgs = self.s.ground_relight(jax.random.fold_in(key, 3), imgs, data.foreground[ids])
         if self.s.flip:  # x -> 1 - x for a random half of the batch
             flip = jax.random.bernoulli(key, 0.5, (ids.shape[0],))
             imgs = jnp.where(flip[:, None, None, None], imgs[:, :, ::-1], imgs)
@@ -175,6 +184,8 @@ class DetectorTrainer:
         from tqdm import tqdm
 
         data = check_dataset(data, self.spec.num_classes)
+        if self.s.ground_relight is not None and data.foreground is None:
+            raise ValueError("ground_relight needs a dataset with foreground masks")
         if data.images.shape[1] != self.side:
             raise ValueError(f"images must be {self.side} px square, got {data.images.shape[1]}")
         steps = len(data.images) // self.s.batch_size
@@ -190,7 +201,7 @@ class DetectorTrainer:
             if ckpt.latest_step() is not None:
                 state = ckpt.restore(state)
                 start = int(state["epoch"])
-        arrays = Dataset(*(jnp.asarray(x) for x in data))
+        arrays = Dataset(*(None if x is None else jnp.asarray(x) for x in data))
         variables, opt_state, losses = state["variables"], state["opt_state"], state["losses"]
         base = jax.random.key(seed + 7_919)
         bar = tqdm(range(start, self.s.epochs), desc=f"train detector seed {seed}",

@@ -9,13 +9,18 @@ boxes, [tx, ty, tw, th, objectness, c1..cC] (paper B's S x S x (B * 5 + C) with 
     score of class c = sigmoid(objectness) * softmax(c1..cC)[c]
 
 An object is assigned to the one slot (head, cell, anchor) whose anchor shape overlaps its own
-best (IoU of the widths and heights) in the cell holding its centre; where two objects claim a
-slot, the larger keeps it. The loss per image (YOLOv3's, summed over slots, averaged over the
-batch): binary cross entropy of the objectness (positive at assigned slots; negative elsewhere,
-except at slots whose predicted box already overlaps an object by more than ``ignore_iou``),
-squared error of (sigmoid(tx), sigmoid(ty), tw, th) at assigned slots scaled by 2 - w h, and the
-class term of paper A's eq. 15: cross entropy weighted per class by lambda_i = C_n / (n N_i)
-(eq. 16: C_n training objects in all, n classes, N_i objects of class i).
+best (IoU of the widths and heights) in the cell holding its centre (YOLOv3); with
+``match_ratio`` r, also to every other anchor of its centre cells (one per head) whose width and
+height are both within a factor r of its own (YOLOv5's rule, r = 4 there), which gives an
+object several positive slots and the network more to learn from per image. Where two objects
+claim a slot, the larger keeps it.
+
+The loss per image (YOLOv3's, summed over slots, averaged over the batch): binary cross entropy
+of the objectness (positive at assigned slots; negative elsewhere, except at slots whose
+predicted box already overlaps an object by more than ``ignore_iou``), squared error of
+(sigmoid(tx), sigmoid(ty), tw, th) at assigned slots scaled by 2 - w h, and the class term of
+paper A's eq. 15: cross entropy weighted per class by lambda_i = C_n / (n N_i) (eq. 16: C_n
+training objects in all, n classes, N_i objects of class i).
 
 The two heads follow YOLOv3: the coarser head's features are upsampled and concatenated with
 the backbone map of the finer head. Anchors come from the training boxes (``anchor_shapes``:
@@ -210,6 +215,8 @@ class YOLOSpec:
       class_weights: (C,) lambda_i of eq. 16 (``class_weights``); ones for plain cross entropy.
       ignore_iou: predicted boxes overlapping an object by more than this take no negative
         objectness loss.
+      match_ratio: None for one slot per object; r > 1 for every anchor within a factor r
+        (module docstring).
     """
 
     model: YOLO
@@ -217,10 +224,14 @@ class YOLOSpec:
     anchors_wh: np.ndarray
     class_weights: np.ndarray | None = None
     ignore_iou: float = 0.5
+    match_ratio: float | None = None
 
     def __post_init__(self):
         if int(self.image_side) < 32:
             raise ValueError(f"image_side must be >= 32 px, got {self.image_side}")
+        if self.match_ratio is not None and not (np.isfinite(self.match_ratio)
+                                                 and self.match_ratio > 1.0):  # fmt: skip
+            raise ValueError(f"match_ratio must be None or > 1, got {self.match_ratio}")
         object.__setattr__(self, "slots", slots_for(self.model, self.image_side, self.anchors_wh))
         lam = np.ones(self.num_classes, np.float32) if self.class_weights is None else (
             np.asarray(self.class_weights, np.float32))  # fmt: skip
@@ -242,28 +253,30 @@ class YOLOSpec:
     def assign(self, gt_boxes: Float[Array, "B M 4"], gt_labels: Int[Array, "B M"],
                gt_valid: Bool[Array, "B M"]) -> Assignment:  # fmt: skip
         """Each valid object to its slot (module docstring)."""
-        sl, sizes = self.slots, self.model.grid_sizes(self.image_side)
+        sl = self.slots
         anchors = jnp.asarray(self.anchors_wh).reshape(-1, 2)  # (heads * A, 2)
         A = self.model.anchors_per_cell
-        offsets = np.concatenate([[0], np.cumsum([S * S * A for S in sizes])[:-1]])
-        P = sl.col.shape[0]
+        slot_anchor = jnp.asarray(sl.head * A + np.tile(np.arange(A), len(sl.head) // A))  # (P,)
+        grid = jnp.asarray(sl.grid, jnp.float32)
 
         def one(b, lab, v):
             c = boxes.xyxy_to_cxcywh(b)
             wh = jnp.maximum(c[:, 2:], 1e-6)
             best = jnp.argmax(_wh_iou(wh, anchors), 1)  # (M,) index over heads * A
-            head, a = best // A, best % A
-            S = jnp.asarray(sizes)[head]
-            col = jnp.clip(jnp.floor(c[:, 0] * S), 0, S - 1).astype(jnp.int32)
-            row = jnp.clip(jnp.floor(c[:, 1] * S), 0, S - 1).astype(jnp.int32)
-            slot = jnp.asarray(offsets)[head] + (row * S + col) * A + a  # (M,)
-            claims = v[:, None] & (slot[:, None] == jnp.arange(P)[None])  # (M, P)
+            # each slot against each object's centre cell in the slot's own grid: (M, P)
+            col = jnp.clip(jnp.floor(c[:, :1] * grid), 0, grid - 1)
+            row = jnp.clip(jnp.floor(c[:, 1:2] * grid), 0, grid - 1)
+            in_cell = (col == sl.col) & (row == sl.row)
+            match = slot_anchor[None] == best[:, None]
+            if self.match_ratio is not None:
+                r = wh[:, None, :] / jnp.asarray(sl.anchor_wh)[None]  # (M, P, 2)
+                match |= jnp.max(jnp.maximum(r, 1.0 / r), -1) < self.match_ratio
+            claims = v[:, None] & in_cell & match  # (M, P)
             # the largest object keeps a contested slot (argmax: the first of equals)
             priority = jnp.where(claims, (wh[:, 0] * wh[:, 1])[:, None], -1.0)
             winner = jnp.argmax(priority, 0)  # (P,)
             positive = jnp.any(claims, 0)
             cw = c[winner]
-            grid = jnp.asarray(sl.grid, c.dtype)
             txy = jnp.stack([cw[:, 0] * grid - sl.col, cw[:, 1] * grid - sl.row], -1)
             twh = jnp.log(jnp.maximum(cw[:, 2:], 1e-6) / sl.anchor_wh)
             return (positive, jnp.where(positive, lab[winner], 0), txy, twh,
