@@ -40,3 +40,17 @@ def test_feature_maps_come_at_strides_8_16_32(name):
     assert [m.shape[1:3] for m in maps] == [(5, 5), (3, 3), (2, 2)]
     two = backbone.BACKBONES[name](width=8, stages=2)
     assert len(jax.eval_shape(lambda: two.apply(two.init(jax.random.key(0), x), x))) == 2
+
+
+def test_squeezenet_1_1_has_its_published_layers():
+    # SqueezeNet 1.1 (torchvision's squeezenet1_1: 1,235,496 parameters) less its classifier
+    # (conv10, 512 x 1000 + 1000) and the 2,944 biases of conv1 and fires 2-9: 719,552 kernel
+    # weights; here the biases are batch norms, so the kernels are what compare
+    net = backbone.SqueezeNet11Features(width=16, stages=2)
+    x = jnp.zeros((1, 227, 227, 3))
+    variables = jax.eval_shape(lambda: net.init(jax.random.key(0), x))
+    kernels = [v for path, v in jax.tree_util.tree_leaves_with_path(variables["params"])
+               if path[-1].key == "kernel"]  # fmt: skip
+    assert sum(k.size for k in kernels) == 1_235_496 - 513_000 - 2_944
+    maps = jax.eval_shape(lambda: net.apply(net.init(jax.random.key(0), x), x))
+    assert [m.shape[1:] for m in maps] == [(29, 29, 256), (15, 15, 512)]

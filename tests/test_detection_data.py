@@ -56,3 +56,16 @@ def test_a_written_dataset_is_valid_coco(tmp_path):
     assert all((tmp_path / "d" / im["file_name"]).is_file() for im in data["images"])
     with pytest.raises(ValueError, match="n_images"):
         dd.write_dataset(tmp_path / "e", 0, seed=0)
+    with pytest.raises(ValueError, match="workers"):
+        dd.write_dataset(tmp_path / "e", 1, seed=0, workers=0)
+
+
+@needs_egl
+def test_a_dataset_does_not_depend_on_the_number_of_workers(tmp_path):
+    one = dd.write_dataset(tmp_path / "one", 3, seed=4, scene="table-b", progress=False)
+    two = dd.write_dataset(tmp_path / "two", 3, seed=4, scene="table-b", progress=False,
+                           workers=2)  # fmt: skip
+    assert coco.load_dataset(one) == coco.load_dataset(two)
+    for k in range(3):
+        a, b = (p.parent / f"images/{k:05d}.png" for p in (one, two))
+        assert a.read_bytes() == b.read_bytes()

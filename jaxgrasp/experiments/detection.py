@@ -38,6 +38,7 @@ class DataConfig:
     shifted_images: int = 200
     seed: int = 0  # train; test seed + 1, shifted seed + 2
     max_boxes: int = 16
+    workers: int = 2  # rendering processes (the data do not depend on it)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,7 +112,8 @@ def _render(cfg: Config, out: Path, progress: bool) -> dict[str, Path]:
             paths[name] = path
             continue
         paths[name] = dd.write_dataset(path.parent, n, seed=seed, randomisation=r,
-                                       scene=d.scene, progress=progress)  # fmt: skip
+                                       scene=d.scene, progress=progress,
+                                       workers=d.workers)  # fmt: skip
     return paths
 
 

@@ -2,7 +2,10 @@
 
 * ``MobileNetFeatures``: MobileNet-style depthwise-separable blocks (paper D's SSD backbone).
 * ``SqueezeNetFeatures``: SqueezeNet fire modules (squeeze 1 x 1, expand 1 x 1 and 3 x 3,
-  concatenated; paper A's YOLOv3 features), with batch norm so that it trains from scratch.
+  concatenated; paper A's YOLOv3 features), with batch norm so that it trains from scratch:
+  two fires per stage, a light form for the 2-core CPU.
+* ``SqueezeNet11Features``: SqueezeNet 1.1's own layout (eight fires, four of them at stride
+  16), at any width.
 
 Both return the feature maps at strides 8, 16 and 32 of the input (the first ``stages`` of
 them), (B, H/s, W/s, C) each (sides rounded up), for the heads to read.
@@ -140,4 +143,29 @@ class SqueezeNetFeatures(nn.Module):
         return maps
 
 
-BACKBONES = {"mobilenet": MobileNetFeatures, "squeezenet": SqueezeNetFeatures}
+class SqueezeNet11Features(nn.Module):
+    """SqueezeNet 1.1's layout (Iandola et al. 2016; paper A's feature extractor): a stride-2
+    3 x 3 convolution of 4 ``width`` channels, then fires 2-3 (squeeze ``width``, expand 4x),
+    4-5 (2x), 6-9 (3x, 3x, 4x, 4x) between max pools; ``width`` 16 is SqueezeNet 1.1 itself.
+    Maps at strides 8 (after fire 5) and 16 (after fire 9), and 32 (two more fires of 4x)."""
+
+    width: int = 16
+    stages: int = 3
+
+    @nn.compact
+    def __call__(self, images, train: bool = False) -> list:
+        w = self.width
+        x = _max_pool(_stem(images, 4 * w, nn.relu, train))  # /2, /4
+        x = Fire(w, 4 * w)(Fire(w, 4 * w)(x, train), train)
+        stages = ((2 * w, 2 * w), (3 * w, 3 * w, 4 * w, 4 * w), (4 * w, 4 * w))
+        maps = []
+        for squeezes in stages[: self.stages]:  # /8, /16, /32
+            x = _max_pool(x)
+            for sq in squeezes:
+                x = Fire(sq, 4 * sq)(x, train)
+            maps.append(x)
+        return maps
+
+
+BACKBONES = {"mobilenet": MobileNetFeatures, "squeezenet": SqueezeNetFeatures,
+             "squeezenet1.1": SqueezeNet11Features}  # fmt: skip

@@ -182,6 +182,16 @@ SCENES = {
     "table-b": _table("PAPER_B", workspace_half_m=0.15, camera_height_m=(0.5, 0.6)),
     "parts-d": _table("PAPER_D", workspace_half_m=0.28, camera_height_m=(0.8, 0.9)),
 }
+_CATALOGUES = {"table-b": "PAPER_B", "parts-d": "PAPER_D"}
+
+
+def scene_class_names(scene: str) -> tuple[str, ...]:
+    """The class names of ``scene`` (a key of ``SCENES``), in category order."""
+    if scene == "tray":
+        return tuple(CLASS_NAMES)
+    from jaxgrasp.sim import table_scenes
+
+    return table_scenes.class_names(getattr(table_scenes, _CATALOGUES[scene]))
 
 
 def write_dataset(
@@ -192,34 +202,86 @@ def write_dataset(
     randomisation: Randomisation = TRAINING,
     scene: str = "tray",
     progress: bool = True,
+    workers: int = 1,
 ) -> Path:
     """Render ``n_images`` of ``scene`` (a key of ``SCENES``) into ``out_dir``/images/*.png and
-    ``out_dir``/annotations.json (COCO, masks as RLE); returns the JSON's path."""
+    ``out_dir``/annotations.json (COCO, masks as RLE); returns the JSON's path.
+
+    Image k is drawn from its own stream, ``np.random.default_rng((seed, k))``, so a dataset is
+    the same whatever ``workers`` (processes rendering chunks of images side by side)."""
     from jaxgrasp.perception import coco
 
     if int(n_images) < 1:
         raise ValueError(f"n_images must be >= 1, got {n_images}")
+    if int(workers) < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     if scene not in SCENES:
         raise ValueError(f"scene must be one of {sorted(SCENES)}, got {scene!r}")
     out = Path(out_dir)
     (out / "images").mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
-    renderer = SCENES[scene]()
-    cats = [{"id": k + 1, "name": n} for k, n in enumerate(renderer.class_names)]
+    n, workers = int(n_images), min(int(workers), int(n_images))
+    chunk = max(1, min(_CHUNK, -(-n // workers)))
+    jobs = [(str(out), scene, randomisation, int(seed), a, min(a + chunk, n))
+            for a in range(0, n, chunk)]  # fmt: skip
+    bar = tqdm(total=n, desc=f"render {out.name}", disable=not progress)
+    rendered = []
+    if workers == 1:
+        for job in jobs:
+            rendered += _render_images(*job)
+            bar.update(job[5] - job[4])
+    else:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+        import os
+
+        # the workers render on the CPU; JAX there must not claim an accelerator
+        env = os.environ.get("JAX_PLATFORMS")
+        os.environ["JAX_PLATFORMS"] = "cpu"
+        try:
+            with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+                columns = zip(*jobs, strict=True)  # pool.map takes one iterable per argument
+                for job, done in zip(jobs, pool.map(_render_images, *columns), strict=True):
+                    rendered += done
+                    bar.update(job[5] - job[4])
+        finally:
+            if env is None:
+                os.environ.pop("JAX_PLATFORMS")
+            else:
+                os.environ["JAX_PLATFORMS"] = env
+    bar.close()
+    names = scene_class_names(scene)
+    cats = [{"id": k + 1, "name": c} for k, c in enumerate(names)]
     cat_id = {c["name"]: c["id"] for c in cats}
     images, annotations = [], []
-    try:
-        for k in tqdm(range(int(n_images)), desc=f"render {out.name}", disable=not progress):
-            rgb, anns = renderer.sample(rng, randomisation)
-            name = f"images/{k:05d}.png"
-            cv2.imwrite(str(out / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-            images.append(dict(id=k + 1, file_name=name, width=rgb.shape[1], height=rgb.shape[0]))
-            for a in anns:
-                annotations.append(dict(id=len(annotations) + 1, image_id=k + 1,
-                                        category_id=cat_id[a["category"]], bbox=a["bbox"],
-                                        area=a["area"], iscrowd=0,
-                                        segmentation=coco.mask_to_rle(a["mask"])))  # fmt: skip
-    finally:
-        renderer.close()
+    for image, anns in rendered:
+        images.append(image)
+        for a in anns:
+            annotations.append(dict(id=len(annotations) + 1, image_id=image["id"],
+                                    category_id=cat_id[a["category"]], bbox=a["bbox"],
+                                    area=a["area"], iscrowd=0,
+                                    segmentation=a["segmentation"]))  # fmt: skip
     data = dict(images=images, annotations=annotations, categories=cats)
     return coco.write_dataset(data, out / "annotations.json")
+
+
+_CHUNK = 25  # images per job of a worker (one renderer each)
+
+
+def _render_images(out: str, scene: str, r: Randomisation, seed: int, start: int, stop: int):
+    # images start..stop-1 as (COCO image dict, annotations with RLE masks); PNGs written
+    from jaxgrasp.perception import coco
+
+    renderer = SCENES[scene]()
+    done = []
+    try:
+        for k in range(start, stop):
+            rgb, anns = renderer.sample(np.random.default_rng((seed, k)), r)
+            name = f"images/{k:05d}.png"
+            cv2.imwrite(str(Path(out) / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            image = dict(id=k + 1, file_name=name, width=rgb.shape[1], height=rgb.shape[0])
+            anns = [{"category": a["category"], "bbox": a["bbox"], "area": a["area"],
+                     "segmentation": coco.mask_to_rle(a["mask"])} for a in anns]  # fmt: skip
+            done.append((image, anns))
+    finally:
+        renderer.close()
+    return done
