@@ -54,6 +54,47 @@ def test_config_validation():
         X.Config(experiment="action-learning", cell={"pad_colour": 1})
     with pytest.raises(ValueError, match="world has unknown keys"):
         X.Config(experiment="action-learning", world={"palm": True})
+    with pytest.raises(ValueError, match="saved detector's folder"):
+        X.Config(experiment="action-learning", detector="no/such/folder")
+
+
+@needs_egl
+@pytest.mark.slow  # ~45 s: the cell, three settled scenes, a detection with GrabCut outlines
+def test_a_learned_detector_sees_objects_coloured_apart_from_their_class(tmp_path):
+    """With ``detector`` set, the world detects with that saved network and each episode's
+    objects wear colours drawn from the episode's seed, not their class's hue."""
+    import colorsys
+
+    import jax
+
+    from jaxgrasp.experiments import action_learning as X
+    from jaxgrasp.experiments import learned_detector as ld
+    from jaxgrasp.learning import yolo
+
+    model = yolo.YOLO(len(clutter.CLASS_NAMES), 1, (16,), width=4)  # untrained: plumbing only
+    spec = yolo.YOLOSpec(model, 64, np.full((1, 1, 2), 0.2, np.float32))
+    variables = jax.jit(model.init)(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
+    ld.save(tmp_path / "det", spec, variables, list(clutter.CLASS_NAMES))
+    cfg = X.Config(experiment="action-learning", detector=str(tmp_path / "det"), workers=1,
+                   detector_threshold=1e-4)  # fmt: skip
+    world = X.build_world(cfg)
+    assert isinstance(world.detector, ld.LearnedDetector)
+    colours = []
+    for i in (0, 0, 1):
+        X.start_episode(world, cfg, i)
+        m = world.cell.model
+        rgb = {world.cell.classes[k]: m.mat_rgba[m.material(f"obj{k}_mat").id, :3].copy()
+               for k in world.cell.active}  # fmt: skip
+        colours.append(rgb)
+    for name, rgb in colours[0].items():
+        hue = 360.0 * colorsys.rgb_to_hsv(*rgb)[0]
+        assert abs((hue - clutter.CLASSES[name].hue_deg + 180) % 360 - 180) > 1.0
+    assert colours[0].keys() == colours[1].keys()  # the same episode, the same paint
+    for name in colours[0]:
+        np.testing.assert_array_equal(colours[0][name], colours[1][name])
+    views = world.perceive()
+    assert views.detections and all(d.label in clutter.CLASS_NAMES for d in views.detections)
+    world.cell.close()
 
 
 def test_cell_overrides_reach_the_physics():

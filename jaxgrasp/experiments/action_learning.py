@@ -58,6 +58,13 @@ class Config:
     cell: dict = dataclasses.field(default_factory=dict)
     # overrides of jaxgrasp.sim.pick_place.WorldConfig (perception and planning settings)
     world: dict = dataclasses.field(default_factory=dict)
+    # "": the colour detector of the cell's painted classes (one hue per class). A folder of a
+    # saved learned detector (``learned_detector.save``, e.g. a detection-a run's
+    # detectors/sgdm): that detector (GrabCut outlines), and every episode's objects painted
+    # colours drawn independently of their class (the detection renders' TRAINING ranges), the
+    # layout still the episode's own
+    detector: str = ""
+    detector_threshold: float = 0.3  # the learned detector's score threshold
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -81,6 +88,11 @@ class Config:
             al.weight_vector(self.weights)  # raises on bad names or values
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        if self.detector and not (Path(self.detector) / "detector.json").is_file():
+            raise ValueError(f"detector must be '' or a saved detector's folder (with "
+                             f"detector.json), got {self.detector!r}")  # fmt: skip
+        if not 0.0 < self.detector_threshold < 1.0:
+            raise ValueError(f"detector_threshold must be in (0, 1), got {self.detector_threshold}")
         from jaxgrasp.sim.clutter import CellConfig
         from jaxgrasp.sim.pick_place import WorldConfig
 
@@ -125,7 +137,13 @@ def build_world(cfg: Config):
 
     cell_cfg = clutter.CellConfig(**{k: _tuple(v) for k, v in cfg.cell.items()})
     cell = clutter.ClutterCell(jg.robots.load(cfg.robot), cell_cfg)
-    return pick_place.PickPlaceWorld(cell, pick_place.WorldConfig(**cfg.world))
+    detector = None  # the colour detector
+    if cfg.detector:
+        from jaxgrasp.experiments import learned_detector
+
+        detector = learned_detector.load(cfg.detector, score_threshold=cfg.detector_threshold,
+                                         masks="grabcut")  # fmt: skip
+    return pick_place.PickPlaceWorld(cell, pick_place.WorldConfig(**cfg.world), detector)
 
 
 def _tuple(v):
@@ -133,13 +151,26 @@ def _tuple(v):
     return tuple(v) if isinstance(v, list) else v
 
 
+def start_episode(world, cfg: Config, i: int) -> str:
+    """Set up episode i's scene in ``world`` from its own seed; returns the target's label.
+    With a learned detector the objects are also painted (from a stream apart from the
+    layout's, so the layout is the colour detector's)."""
+    lo, hi = cfg.n_objects
+    rng = np.random.default_rng(episode_seed(cfg, i))
+    label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
+    if cfg.detector:  # a learned detector: colours say nothing of the class
+        from jaxgrasp.sim import detection_data
+
+        paint = np.random.default_rng((episode_seed(cfg, i), 1))
+        detection_data.recolour_objects(world.cell, paint)
+    return label
+
+
 def play_episode(world, cfg: Config, i: int, mode: str, limit: int, memory, weights) -> dict:
     """Episode i (its scene from its own seed) through the loop -> its log record."""
     from jaxgrasp.learning import action_learning as al
 
-    lo, hi = cfg.n_objects
-    rng = np.random.default_rng(episode_seed(cfg, i))
-    label = world.new_episode(rng, int(rng.integers(lo, hi + 1)))
+    label = start_episode(world, cfg, i)
     t0 = time.perf_counter()
     learning, fixed, _ = MODES[mode]
     r = al.run_episode(world, label=label, episode=i, cycle_limit=limit, beta_p=cfg.beta_p,
@@ -384,11 +415,16 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     per_class = {}
     for e in al_max:
         per_class.setdefault(e["label"], []).append(e["success"])
+    perception = (
+        f"the learned detector {cfg.detector} on objects coloured independently of their class"
+        if cfg.detector
+        else "colour detector (one hue per class) in place of YOLOv3"
+    )
     setting = (
         f"simulated (MuJoCo renders and physics), {cfg.n_episodes} episodes per condition, "
         f"{cfg.n_objects[0]}-{cfg.n_objects[1]} objects of paper A's 10 classes per tray, "
-        f"beta_p = {cfg.beta_p}, colour detector in place of YOLOv3, parallel-jaw gripper in "
-        "place of the three-finger hand"
+        f"beta_p = {cfg.beta_p}, {perception}, parallel-jaw gripper in place of the "
+        "three-finger hand"
     )
     result = common.results_document(
         "action-learning",

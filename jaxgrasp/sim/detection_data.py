@@ -93,6 +93,19 @@ def annotation(category: str, mask: np.ndarray) -> dict:
                 area=int(mask.sum()), mask=mask)  # fmt: skip
 
 
+def recolour_objects(cell: ClutterCell, rng: np.random.Generator, r: Randomisation = TRAINING):
+    """Paint each active object of ``cell`` a colour drawn from ``r``'s hue, saturation and
+    value ranges, independently of its class (its material's RGB; alpha kept)."""
+    m = cell.model
+    lo, hi = r.hue_deg
+    band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
+    for i in cell.active:
+        h = uniform(rng, band) % 360.0
+        sat, val = uniform(rng, r.saturation), uniform(rng, r.value)
+        mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, f"obj{i}_mat")
+        m.mat_rgba[mat, :3] = colorsys.hsv_to_rgb(h / 360.0, sat, val)
+
+
 class TrayRenderer:
     """Renders randomised tray images with their instance annotations.
 
@@ -106,10 +119,6 @@ class TrayRenderer:
         self.cell = ClutterCell()
         m = self.cell.model
         self.min_visible_px = int(min_visible_px)
-        self._mat = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, f"obj{i}_mat")
-            for i in range(len(CLASS_NAMES))
-        ]
         self._geom_object = np.full(m.ngeom + 1, -1, np.int64)  # geom id -> object index
         for g in range(m.ngeom):
             name = m.body(m.geom_bodyid[g]).name
@@ -121,13 +130,7 @@ class TrayRenderer:
 
     def _randomise_look(self, rng: np.random.Generator, r: Randomisation) -> None:
         m = self.cell.model
-        lo, hi = r.hue_deg
-        band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
-        for i in self.cell.active:
-            h = uniform(rng, band) % 360.0
-            sat, val = uniform(rng, r.saturation), uniform(rng, r.value)
-            rgb = colorsys.hsv_to_rgb(h / 360.0, sat, val)
-            m.mat_rgba[self._mat[i], :3] = rgb
+        recolour_objects(self.cell, rng, r)
         m.mat_rgba[self._tray_mat, :3] = uniform(rng, r.tray_grey)
         diffuse = self._diffuse0
         scale = uniform(rng, r.light_scale)

@@ -41,7 +41,12 @@ def look(cell: clutter.ClutterCell, detector, pair, target_label: str, *, close:
     left = cell.render(q_l, rgb_only=True).rgb
     right = cell.render(q_r, rgb_only=True).rgb
     det_l = detector.detect(left)
-    det_r = {d.label: d for d in detector.detect(right)}
+    # per label the most confident detection (a learned detector may find a class twice)
+    det_r = {}
+    for d in detector.detect(right):
+        if d.label not in det_r or d.confidence > det_r[d.label].confidence:
+            det_r[d.label] = d
     T_bc = scene_lib.camera_pose(cell.chain, q_l, cell.T_flange_cam)
-    target = next((d for d in det_l if d.label == target_label), None)
+    target = max((d for d in det_l if d.label == target_label), key=lambda d: d.confidence,
+                 default=None)  # fmt: skip
     return Views(left, right, det_l, det_r, target, q_l, T_bc, close)
