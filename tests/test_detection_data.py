@@ -1,6 +1,8 @@
 """Rendered detection datasets: annotations from the segmentation, colours drawn independently of
 the class, a COCO file that validates, reproducible from the seed."""
 
+import colorsys
+
 import mujoco
 import numpy as np
 import pytest
@@ -37,6 +39,17 @@ def test_samples_annotations_and_colours():
     # masks of different objects never share a pixel
     assert np.sum([a["mask"] for a in anns], axis=0).max() == 1
     np.testing.assert_array_equal(rgb, again)  # the seed fixes the image
+    # and the rendered pixels wear the drawn colour: MuJoCo multiplies a texture's colour by
+    # its material's, so a texture keeping the class colour would pull every hue towards it
+    checked = 0
+    for a in anns:
+        i = CLASS_NAMES.index(a["category"])
+        h, s, _ = colorsys.rgb_to_hsv(*r.cell.model.material(f"obj{i}_mat").rgba[:3])
+        if s > 0.4 and a["area"] > 500:
+            seen = colorsys.rgb_to_hsv(*(np.median(rgb[a["mask"]], 0) / 255))[0]
+            assert abs((seen - h + 0.5) % 1 - 0.5) * 360 < 12, a["category"]
+            checked += 1
+    assert checked >= 1
     assert [a["bbox"] for a in anns] == [a["bbox"] for a in anns_again]
 
 
@@ -69,3 +82,16 @@ def test_a_dataset_does_not_depend_on_the_number_of_workers(tmp_path):
     for k in range(3):
         a, b = (p.parent / f"images/{k:05d}.png" for p in (one, two))
         assert a.read_bytes() == b.read_bytes()
+
+
+@needs_egl
+def test_a_cell_with_its_colours_in_its_textures_is_not_repainted():
+    from jaxgrasp.sim.clutter import ClutterCell
+
+    cell = ClutterCell()
+    try:
+        cell.reset(np.random.default_rng(0), 3)
+        with pytest.raises(ValueError, match="paintable"):
+            dd.recolour_objects(cell, np.random.default_rng(0))
+    finally:
+        cell.close()

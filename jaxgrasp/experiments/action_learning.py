@@ -136,6 +136,8 @@ def build_world(cfg: Config):
     from jaxgrasp.sim import clutter, pick_place
 
     cell_cfg = clutter.CellConfig(**{k: _tuple(v) for k, v in cfg.cell.items()})
+    if cfg.detector:  # its episodes repaint the objects
+        cell_cfg = dataclasses.replace(cell_cfg, paintable=True)
     cell = clutter.ClutterCell(jg.robots.load(cfg.robot), cell_cfg)
     detector = None  # the colour detector
     if cfg.detector:

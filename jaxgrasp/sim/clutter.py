@@ -51,11 +51,14 @@ class CellConfig:
     # normal. 0: rigid pads with point contacts (condim 3, pyramidal cones), the default; the
     # elliptic cones change how pushed objects slide too (docs/action-learning.md)
     pad_torsional_friction_m: float = 0.0
+    # objects' colours in their materials (scene.material_xml's ``paintable``), so that
+    # ``detection_data.recolour_objects`` can repaint them; the look is the same either way
+    paintable: bool = False
 
 
-def _object_body(idx: int, cls: ObjectClass) -> tuple[list[str], str]:
+def _object_body(idx: int, cls: ObjectClass, paintable: bool = False) -> tuple[list[str], str]:
     name = f"obj{idx}"
-    assets = scene_lib.material_xml(name, "matte", cls.rgba, idx)
+    assets = scene_lib.material_xml(name, "matte", cls.rgba, idx, paintable)
     geoms = []
     for k, p in enumerate(cls.parts):
         geoms.append(
@@ -116,7 +119,7 @@ def cell_mjcf(
     )
     assets, bodies = [], []
     for i, c in enumerate(classes):
-        a, b = _object_body(i, CLASSES[c])
+        a, b = _object_body(i, CLASSES[c], cfg.paintable)
         assets += a
         bodies.append(b)
     bx, by = cfg.bin_center

@@ -29,7 +29,7 @@ import numpy as np
 from tqdm import tqdm
 
 from jaxgrasp.sim import scene as scene_lib
-from jaxgrasp.sim.clutter import ClutterCell
+from jaxgrasp.sim.clutter import CellConfig, ClutterCell
 from jaxgrasp.sim.clutter_objects import CLASS_NAMES
 
 
@@ -95,7 +95,11 @@ def annotation(category: str, mask: np.ndarray) -> dict:
 
 def recolour_objects(cell: ClutterCell, rng: np.random.Generator, r: Randomisation = TRAINING):
     """Paint each active object of ``cell`` a colour drawn from ``r``'s hue, saturation and
-    value ranges, independently of its class (its material's RGB; alpha kept)."""
+    value ranges, independently of its class (its material's RGB; alpha kept). The cell must
+    be built with ``CellConfig(paintable=True)``: otherwise its textures keep the class colour,
+    which the material's would only tint."""
+    if not cell.cfg.paintable:
+        raise ValueError("cell must be built with CellConfig(paintable=True) to be repainted")
     m = cell.model
     lo, hi = r.hue_deg
     band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
@@ -116,7 +120,7 @@ class TrayRenderer:
     class_names = CLASS_NAMES
 
     def __init__(self, min_visible_px: int = 40):
-        self.cell = ClutterCell()
+        self.cell = ClutterCell(cfg=CellConfig(paintable=True))
         m = self.cell.model
         self.min_visible_px = int(min_visible_px)
         self._geom_object = np.full(m.ngeom + 1, -1, np.int64)  # geom id -> object index

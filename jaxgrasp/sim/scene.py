@@ -111,19 +111,24 @@ def _geom(obj: SceneObject) -> str:
     return f'<geom name="{obj.name}" type="{obj.shape}" size="{nums(obj.size)}" {mat}/>'
 
 
-def material_xml(name: str, material: str, rgba, seed: int) -> list[str]:
+def material_xml(name: str, material: str, rgba, seed: int, paintable: bool = False) -> list[str]:
     """MJCF asset lines of material ``name``: "matte" (MuJoCo's random-dot texture, so that
     stereo matching finds texture), "metallic" (specular, reflective) or "plain".
-    (``seed`` is not read: MuJoCo draws the dots.)"""
-    rgb = nums(rgba[:3])
-    dark = nums(0.25 * np.asarray(rgba[:3]))
+    (``seed`` is not read: MuJoCo draws the dots.)
+
+    MuJoCo multiplies a texture's colour by its material's rgba. A matte material keeps its
+    colour in the texture; ``paintable`` puts it in the material's rgba over white and grey dots
+    instead (the same look), so that setting ``model.mat_rgba`` repaints the object wholly."""
+    colour = np.ones(3) if paintable else np.asarray(rgba[:3], float)
+    rgb, dark = nums(colour), nums(0.25 * colour)
     if material == "matte":
         # random dots: texture for block matching; cube mapping works for every primitive
+        tint = f'rgba="{nums(rgba)}" ' if paintable else ""
         return [
             f'<texture name="{name}_tex" type="cube" builtin="flat" mark="random" '
             f'random="0.35" rgb1="{rgb}" rgb2="{dark}" width="256" height="256"/>',
             f'<material name="{name}_mat" texture="{name}_tex" texuniform="true" texrepeat="4 4" '
-            'specular="0.1" shininess="0.1"/>',
+            f'{tint}specular="0.1" shininess="0.1"/>',
         ]
     if material == "metallic":
         return [
