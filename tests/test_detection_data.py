@@ -95,3 +95,19 @@ def test_a_cell_with_its_colours_in_its_textures_is_not_repainted():
             dd.recolour_objects(cell, np.random.default_rng(0))
     finally:
         cell.close()
+
+
+@needs_egl
+def test_the_eye_in_hand_scene_annotates_its_painted_targets():
+    r = dd.SCENES["eye-in-hand"]()
+    try:
+        assert r.class_names == dd.scene_class_names("eye-in-hand")
+        rgb, anns = r.sample(np.random.default_rng(1))
+        assert rgb.shape == (480, 640, 3) and 1 <= len(anns) <= 3
+        m = r.model
+        for a in anns:
+            assert a["category"] in r.class_names and a["area"] == a["mask"].sum() >= 40
+            o = r.objects[r.class_names.index(a["category"])]
+            assert not np.allclose(m.material(f"{o.name}_mat").rgba[:3], o.rgba[:3])
+    finally:
+        r.close()

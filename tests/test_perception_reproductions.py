@@ -73,3 +73,49 @@ def test_bad_configs():
         config_lib.load(
             CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config, ["elongated=[teapot]"]
         )
+
+
+def test_localise_takes_the_target_region_from_a_detector():
+    """``localise`` with a detector uses its most confident detection of the target's class:
+    given the rendered mask of a target painted a colour unlike its class's, it localises the
+    target within millimetres; no detection of that class is a ValueError."""
+    import numpy as np
+
+    from jaxgrasp.perception import Detection
+
+    cfg = config_lib.load(CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config)
+    chain, cam, T_fc, objs, model = loc._scene(cfg, paintable=True)
+    o = objs[0]  # the beam
+    loc._paint(model, o.name, np.random.default_rng(5))
+    assert not np.allclose(model.material(f"{o.name}_mat").rgba[:3], o.rgba[:3])
+    cx, cy = cfg.tray.center
+    bid = model.geom_bodyid[scene.EyeInHandCamera(model, cam).geom_id(o.name)]
+    model.body_pos[bid] = [cx + 0.01, cy - 0.02, o.half_height]
+    T_center = scene.look_down_pose((cx, cy), cfg.camera_height_m)
+    q_left, q_right = scene.stereo_pair_q(chain, T_fc, T_center, cfg.baseline_m)
+    eye = scene.EyeInHandCamera(model, cam)
+    try:
+        left, right = eye.render(q_left), eye.render(q_right).rgb
+        mask = left.segmentation == eye.geom_id(o.name)
+    finally:
+        eye.close()
+    ys, xs = np.nonzero(mask)
+    bbox = (int(xs.min()), int(ys.min()), int(np.ptp(xs)) + 1, int(np.ptp(ys)) + 1)
+
+    class Found:  # a detector that sees the target where it is, and a decoy of another class
+        def detect(self, rgb):
+            decoy = np.zeros_like(mask)
+            decoy[:40, :40] = True
+            return [Detection("sponge", 0.99, decoy, (0, 0, 40, 40)),
+                    Detection(o.name, 0.9, mask, bbox)]  # fmt: skip
+
+    p, _, _ = loc.localise(cfg, left.rgb, right, cam, chain, q_left, T_fc, Found(), o.name)
+    truth = np.array([cx + 0.01, cy - 0.02, 2 * o.half_height])
+    assert np.linalg.norm(p - truth) < 0.005
+
+    class Blind:
+        def detect(self, rgb):
+            return []
+
+    with pytest.raises(ValueError, match="found no beam"):
+        loc.localise(cfg, left.rgb, right, cam, chain, q_left, T_fc, Blind(), o.name)

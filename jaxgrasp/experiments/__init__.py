@@ -82,6 +82,11 @@ REPRODUCTIONS = {
         "detection_d.yaml",
         "paper D: SSD (k = 4) on a depthwise-separable backbone, parts and tools",
     ),
+    "detection-eye-in-hand": (
+        "jaxgrasp.experiments.detection",
+        "detection_eye_in_hand.yaml",
+        "paper A, Table 5's scene: a grid detector for the eye-in-hand localisation targets",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

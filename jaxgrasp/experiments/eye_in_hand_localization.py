@@ -59,10 +59,21 @@ class Config:
     targets: list[ObjectConfig] = dataclasses.field(default_factory=list)
     elongated: list[str] = dataclasses.field(default_factory=list)  # orientation is scored on these
     n_trials: int = 200
+    # "": the classical segmentation (Otsu on saturation). A saved learned detector's folder
+    # (``learned_detector.save``, e.g. a detection-eye-in-hand run's detectors/adam): its most
+    # confident box of the target's class, outlined by GrabCut, and every trial's target
+    # painted a colour drawn independently of its class (the detection renders' TRAINING ranges)
+    detector: str = ""
+    detector_threshold: float = 0.3
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
     def __post_init__(self):
+        if self.detector and not (Path(self.detector) / "detector.json").is_file():
+            raise ValueError(f"detector must be '' or a saved detector's folder (with "
+                             f"detector.json), got {self.detector!r}")  # fmt: skip
+        if not 0.0 < self.detector_threshold < 1.0:
+            raise ValueError(f"detector_threshold must be in (0, 1), got {self.detector_threshold}")
         if self.experiment != "eye-in-hand-localization":
             raise ValueError(
                 "experiment must be 'eye-in-hand-localization' for this reproduction, got "
@@ -83,7 +94,7 @@ PAPER = {"pos_mean_mm": 5.81, "pos_sd_mm": 2.70, "rot_mean_deg": 1.92, "rot_sd_d
 PARK = np.array([-1.0, -1.0, 0.0])  # where targets wait, out of view
 
 
-def _scene(cfg: Config):
+def _scene(cfg: Config, paintable: bool = False):
     import mujoco
 
     import jaxgrasp as jg
@@ -103,6 +114,7 @@ def _scene(cfg: Config):
             tuple(PARK + [0.3 * i, 0, 0.1]),
             material=t.material,
             rgba=tuple(t.rgba),
+            paintable=paintable,
         )
         for i, t in enumerate(cfg.targets)
     ]
@@ -118,6 +130,13 @@ def _scene(cfg: Config):
     return chain, cam, T_fc, objs, model
 
 
+def _paint(model, name: str, rng: np.random.Generator) -> None:
+    # a colour from the detection renders' TRAINING ranges on object ``name``'s material
+    from jaxgrasp.sim import detection_data as dd
+
+    model.mat_rgba[model.material(f"{name}_mat").id, :3] = dd.random_colour(rng)
+
+
 def _yaw_of_axis(R_base_cam: np.ndarray, theta_img: float) -> float:
     """World yaw [rad] of an image direction at angle theta (x right, y down) for a camera whose
     optical axis is vertical."""
@@ -131,23 +150,33 @@ def _angle_mod_pi(a: float) -> float:
     return float(a)
 
 
-def localise(cfg: Config, left_rgb, right_rgb, cam, chain, q_left, T_flange_cam: np.ndarray):
-    """The classical pipeline on one pair: (position of the top-face centre in the base frame
-    [m], yaw of the major axis [rad], diagnostics). Raises ValueError when nothing is found."""
+def localise(cfg: Config, left_rgb, right_rgb, cam, chain, q_left, T_flange_cam: np.ndarray,
+             detector=None, target: str | None = None):  # fmt: skip
+    """The pipeline on one pair: (position of the top-face centre in the base frame [m], yaw of
+    the major axis [rad], diagnostics). The target's region comes from the classical
+    segmentation, or from ``detector`` (its most confident detection labelled ``target``).
+    Raises ValueError when nothing is found."""
     import cv2
 
     import jaxgrasp as jg
     from jaxgrasp.sim import scene
 
     P = jg.perception
-    # The detector: Otsu on the saturation channel (the targets are coloured, the tray and the
-    # shadows grey; on brightness, shadow / tray / target make three levels and Otsu splits the
-    # wrong pair), blurred so that surface texture does not split a target into specks.
-    sat = cv2.cvtColor(P.clahe(left_rgb), cv2.COLOR_RGB2HSV)[..., 1]
-    mask = P.clean_mask(P.otsu_mask(cv2.GaussianBlur(sat, (0, 0), 2.5)), open_px=5, close_px=9)
-    contour = P.largest_contour(mask)
-    region = np.zeros_like(mask)
-    cv2.drawContours(region, [contour.reshape(-1, 1, 2)], -1, 255, thickness=-1)
+    if detector is not None:
+        found = [d for d in detector.detect(left_rgb) if d.label == target]
+        if not found:
+            raise ValueError(f"the detector found no {target}")
+        region = max(found, key=lambda d: d.confidence).mask.astype(np.uint8) * 255
+    else:
+        # Otsu on the saturation channel (the targets are coloured, the tray and the shadows
+        # grey; on brightness, shadow / tray / target make three levels and Otsu splits the
+        # wrong pair), blurred so that surface texture does not split a target into specks.
+        sat = cv2.cvtColor(P.clahe(left_rgb), cv2.COLOR_RGB2HSV)[..., 1]
+        mask = P.clean_mask(P.otsu_mask(cv2.GaussianBlur(sat, (0, 0), 2.5)), open_px=5,
+                            close_px=9)  # fmt: skip
+        contour = P.largest_contour(mask)
+        region = np.zeros_like(mask)
+        cv2.drawContours(region, [contour.reshape(-1, 1, 2)], -1, 255, thickness=-1)
     # search only the disparities of the tray's depth range, on the rows of the target
     ys = np.nonzero(region.any(axis=1))[0]
     z = P.stereo_depth(
@@ -203,7 +232,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    chain, cam, T_fc, objs, model = _scene(cfg)
+    chain, cam, T_fc, objs, model = _scene(cfg, paintable=bool(cfg.detector))
+    detector = None
+    if cfg.detector:
+        from jaxgrasp.experiments import learned_detector
+
+        detector = learned_detector.load(cfg.detector, score_threshold=cfg.detector_threshold,
+                                         masks="grabcut")  # fmt: skip
     rng = np.random.default_rng(cfg.seeds[0])
     cx, cy = cfg.tray.center
     T_center = scene.look_down_pose((cx, cy), cfg.camera_height_m)
@@ -237,6 +272,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             pos = np.array([cx + r * np.cos(phi), cy + r * np.sin(phi), o.half_height])
             yaw = float(rng.uniform(-np.pi, np.pi))
             bid = body_ids[o.name]
+            if detector is not None:  # its colour says nothing of its class
+                _paint(model, o.name, np.random.default_rng((cfg.seeds[0], trial, 1)))
             park = model.body_pos[bid].copy()
             model.body_pos[bid] = pos
             model.body_quat[bid] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
@@ -249,7 +286,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             truth = pos + [0, 0, o.half_height]
             rec = {"trial": trial, "target": o.name, "truth_m": truth.tolist(), "yaw_rad": yaw}
             try:
-                p_est, yaw_est, diag = localise(cfg, left, right, cam, chain, q_left, T_fc_est)
+                p_est, yaw_est, diag = localise(cfg, left, right, cam, chain, q_left, T_fc_est,
+                                                detector, o.name)  # fmt: skip
                 rec.update(
                     found=True,
                     estimate_m=p_est.tolist(),
@@ -268,12 +306,18 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     rows = _rows(cfg, records, he_t_mm)
     figures = _figures(out, records)
     scene_pictures = common.scene_media(media, cfg, out)
+    segmentation = (
+        f"the learned detector {cfg.detector} (GrabCut outline) on targets coloured "
+        "independently of their class"
+        if cfg.detector
+        else "classical segmentation (CLAHE, Otsu on saturation)"
+    )
     setting = (
         f"simulated: MuJoCo renders of a {cfg.camera.width}x{cfg.camera.height} pinhole camera "
         f"(DFoV {cfg.camera.dfov_deg} deg) on the {cfg.robot} flange, "
         f"{1e3 * cfg.camera_height_m:.0f} mm above a tray, {1e3 * cfg.baseline_m:.0f} mm "
         "stereo-like shift by jg.ik; one target per trial at a random position and yaw; "
-        "classical segmentation (CLAHE, Otsu on saturation), paper A's block matching, frame "
+        f"{segmentation}, paper A's block matching, frame "
         f"chain through jg.fk and a hand-eye mount calibrated with {cfg.hand_eye.noise_px} px "
         "corner noise"
     )

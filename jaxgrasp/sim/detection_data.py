@@ -101,13 +101,17 @@ def recolour_objects(cell: ClutterCell, rng: np.random.Generator, r: Randomisati
     if not cell.cfg.paintable:
         raise ValueError("cell must be built with CellConfig(paintable=True) to be repainted")
     m = cell.model
+    for i in cell.active:
+        m.mat_rgba[m.material(f"obj{i}_mat").id, :3] = random_colour(rng, r)
+
+
+def random_colour(rng: np.random.Generator, r: Randomisation = TRAINING) -> tuple:
+    """An RGB colour in [0, 1] from ``r``'s hue [deg], saturation and value ranges."""
     lo, hi = r.hue_deg
     band = (lo, hi) if lo < hi else (lo, hi + 360.0)  # lo > hi: the band through 360
-    for i in cell.active:
-        h = uniform(rng, band) % 360.0
-        sat, val = uniform(rng, r.saturation), uniform(rng, r.value)
-        mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, f"obj{i}_mat")
-        m.mat_rgba[mat, :3] = colorsys.hsv_to_rgb(h / 360.0, sat, val)
+    h = uniform(rng, band) % 360.0
+    sat, val = uniform(rng, r.saturation), uniform(rng, r.value)
+    return colorsys.hsv_to_rgb(h / 360.0, sat, val)
 
 
 class TrayRenderer:
@@ -184,8 +188,15 @@ def _table(catalogue: str, **kw):
 
 # scene name -> renderer factory: paper A's tray (eye-in-hand camera), paper B's table (four
 # objects, camera 0.5-0.6 m above), paper D's assembly parts and tools (camera 0.8-0.9 m above)
+def _eye_in_hand():
+    from jaxgrasp.experiments import eye_in_hand_data  # the reproduction's scene and config
+
+    return eye_in_hand_data.EyeInHandRenderer()
+
+
 SCENES = {
     "tray": TrayRenderer,
+    "eye-in-hand": _eye_in_hand,
     "table-b": _table("PAPER_B", workspace_half_m=0.15, camera_height_m=(0.5, 0.6)),
     "parts-d": _table("PAPER_D", workspace_half_m=0.28, camera_height_m=(0.8, 0.9)),
 }
@@ -196,6 +207,10 @@ def scene_class_names(scene: str) -> tuple[str, ...]:
     """The class names of ``scene`` (a key of ``SCENES``), in category order."""
     if scene == "tray":
         return tuple(CLASS_NAMES)
+    if scene == "eye-in-hand":
+        from jaxgrasp.experiments import eye_in_hand_data
+
+        return tuple(t.name for t in eye_in_hand_data.default_config().targets)
     from jaxgrasp.sim import table_scenes
 
     return table_scenes.class_names(getattr(table_scenes, _CATALOGUES[scene]))

@@ -44,6 +44,8 @@ class SceneObject:
       sides: number of sides of a prism (>= 3).
       free: give the object a free joint (it can fall, be pushed and grasped).
       mass: [kg], for free objects.
+      paintable: its colour in its material's rgba (``material_xml``), so that
+        ``model.mat_rgba`` repaints it.
     """
 
     name: str
@@ -56,6 +58,7 @@ class SceneObject:
     sides: int = 3
     free: bool = False
     mass: float = 0.1
+    paintable: bool = False
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -235,7 +238,7 @@ def build_scene(
                     f'pos="{nums([cx + dx, cy + dy, top + th / 2])}" material="tray_mat"/>'
                 )
     for i, o in enumerate(objects):
-        assets += material_xml(o.name, o.material, o.rgba, i)
+        assets += material_xml(o.name, o.material, o.rgba, i, o.paintable)
         if o.shape == "prism":
             assets.append(_prism_mesh(o))
         joint = f'<freejoint name="{o.name}_free"/>' if o.free else ""
