@@ -135,7 +135,8 @@ def build_spec(m: ModelConfig, num_classes: int, train):
                          match_ratio=m.match_ratio)  # fmt: skip
 
 
-def _detections(detector, dataset: dict, folder: Path, class_ids: list[int], batch: int = 16):
+def coco_detections(detector, dataset: dict, folder: Path, class_ids: list[int],
+                    batch: int = 16) -> list[dict]:  # fmt: skip
     """COCO result dicts of ``detector`` on every image of ``dataset``."""
     import cv2
 
@@ -270,7 +271,9 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         # the trained network, for the cells' `detector: learned` (``learned_detector.load``)
         ld.save(out / "detectors" / optimiser, spec, variables, names)
         detector = ld.LearnedDetector(spec, variables, names, score_threshold=0.01, max_out=100)
-        scores = _evaluate(cfg, sets, lambda d, f, det=detector: _detections(det, d, f, class_ids))
+        scores = _evaluate(
+            cfg, sets, lambda d, f, det=detector: coco_detections(det, d, f, class_ids)
+        )
         timing = ld.LearnedDetector(spec, variables, names, score_threshold=cfg.confidence)
         det_s = _time_detection(timing, sets["test"].parent, test_set, cfg.timing_images)
         models[optimiser] = {"train_s": train_s, "detect_s": det_s, **scores}
@@ -328,7 +331,7 @@ def _parallel(cfg, train, names, class_ids, sets, out: Path, progress: bool) -> 
 
     def detections_of(dataset, folder):
         return [d for k, one in enumerate(singles)
-                for d in _detections(one, dataset, folder, [class_ids[k]])]  # fmt: skip
+                for d in coco_detections(one, dataset, folder, [class_ids[k]])]  # fmt: skip
 
     scores = _evaluate(cfg, sets, detections_of)
     test_set = coco.load_dataset(sets["test"])
