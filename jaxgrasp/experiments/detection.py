@@ -286,9 +286,11 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     rows = _rows(cfg, models, parallel)
     figures = [*_figures(out, cfg, curves, models, names), shown]
     scene = common.scene_media(media, cfg, out)
+    # the paper's detection scene, or (eye-in-hand) the scene of its Table 5 localisation
+    name, title = _NAMES.get(cfg.data.scene, (f"detection-{cfg.paper}", _TITLES[cfg.paper]))
     result = common.results_document(
-        f"detection-{cfg.paper}", cfg, rows,
-        setting=("simulated: MuJoCo renders of the paper's scene, object colours drawn "
+        name, cfg, rows,
+        setting=(f"simulated: MuJoCo renders of the {cfg.data.scene} scene, object colours drawn "
                  "independently of the class, randomised lighting / background / camera / "
                  f"noise; {cfg.data.train_images} training images, {cfg.data.test_images} test "
                  f"and {cfg.data.shifted_images} shifted test images; models trained from "
@@ -296,7 +298,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         extra={"models": models, "parallel": parallel, "classes": names,
                "render_s": render_s, "figures": figures, "media": scene},
     )  # fmt: skip
-    common.write_results(out, result, title=_TITLES[cfg.paper], sections=_tables(cfg, models))
+    common.write_results(out, result, title=title, sections=_tables(cfg, models))
     return result
 
 
@@ -305,6 +307,10 @@ _TITLES = {
     "b": "Paper B: YOLOv2-style grid detector (simulated)",
     "d": "Paper D: SSD on a depthwise-separable backbone (simulated)",
 }
+_NAMES = {  # scenes whose reproduction is not their paper's detection table
+    "eye-in-hand": ("detection-eye-in-hand", "Paper A, Table 5's scene: a grid detector for the "
+                    "eye-in-hand localisation targets (simulated)"),
+}  # fmt: skip
 
 
 def _parallel(cfg, train, names, class_ids, sets, out: Path, progress: bool) -> dict:
