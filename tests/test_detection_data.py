@@ -99,6 +99,8 @@ def test_a_cell_with_its_colours_in_its_textures_is_not_repainted():
 
 @needs_egl
 def test_the_eye_in_hand_scene_annotates_its_painted_targets():
+    from jaxgrasp.experiments import eye_in_hand_data  # noqa: F401 (registers the scene)
+
     r = dd.SCENES["eye-in-hand"]()
     try:
         assert r.class_names == dd.scene_class_names("eye-in-hand")

@@ -65,6 +65,10 @@ def test_paper_b_tiny_with_parallel_detectors(tmp_path):
     again = detection.run(cfg, tmp_path, progress=False)
     assert (tmp_path / "data" / "train" / "annotations.json").stat().st_mtime_ns == stamp
     assert again["models"]["adam"]["test"]["map50"] == doc["models"]["adam"]["test"]["map50"]
+    # ... and reports the training time of the run behind the checkpoints, not the rerun's
+    first, second = doc["models"]["adam"]["train_s"], again["models"]["adam"]["train_s"]
+    assert second == pytest.approx(first, abs=1.0)  # the clock stops at the last checkpoint
+    assert json.loads((tmp_path / "checkpoints" / "adam" / "train_seconds.json").read_text())
 
 
 def test_config_validation():

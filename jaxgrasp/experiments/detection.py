@@ -18,6 +18,7 @@ detector of that class) against the one ten-class detector.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -99,6 +100,7 @@ class Config:
 
 def _render(cfg: Config, out: Path, progress: bool) -> dict[str, Path]:
     """The three datasets under out/data (kept: a rerun reuses complete ones)."""
+    from jaxgrasp.experiments import eye_in_hand_data  # noqa: F401 (adds the "eye-in-hand" scene)
     from jaxgrasp.perception import coco
     from jaxgrasp.sim import detection_data as dd
 
@@ -171,7 +173,8 @@ def _time_detection(detector, folder: Path, dataset: dict, n: int) -> float:
 
 
 def _train(cfg, spec, data, optimiser, seed, ckpt: Path, progress: bool):
-    from jaxgrasp.learning import augment
+    from jaxgrasp.io import write_json_atomic
+    from jaxgrasp.learning import augment, checkpoint
     from jaxgrasp.learning import detector_train as dt
 
     t = cfg.train
@@ -184,11 +187,28 @@ def _train(cfg, spec, data, optimiser, seed, ckpt: Path, progress: bool):
                                    checkpoint_every=t.checkpoint_every, schedule=t.schedule,
                                    flip_vertical=t.flip_vertical, colour_jitter=jitter,
                                    ground_relight=relight)  # fmt: skip
+    # the training time of the epochs behind each checkpoint, so that a resumed run reports
+    # the whole run's time, not the part after the resume
+    clock = ckpt / "train_seconds.json"
+    done = json.loads(clock.read_text()) if clock.is_file() else {}
     start = time.perf_counter()
-    variables, losses = dt.DetectorTrainer(spec, settings).fit(
-        seed, data, checkpoint_dir=ckpt, progress=progress
-    )
-    return variables, losses, time.perf_counter() - start
+    before = 0.0
+
+    def tick(epoch: int) -> None:
+        if (ckpt / str(epoch)).is_dir():  # a checkpoint of this epoch was written
+            done[str(epoch)] = before + time.perf_counter() - start
+            write_json_atomic(done, clock)
+
+    trainer = dt.DetectorTrainer(spec, settings)
+    folder = checkpoint.Checkpoints(ckpt)
+    resumed = folder.latest_step()
+    folder.close()
+    before = float(done.get(str(resumed), 0.0)) if resumed is not None else 0.0
+    variables, losses = trainer.fit(seed, data, checkpoint_dir=ckpt, progress=progress,
+                                    on_epoch_end=tick)  # fmt: skip
+    if resumed == settings.epochs:  # a finished run, only read back
+        return variables, losses, before
+    return variables, losses, before + time.perf_counter() - start
 
 
 def _evaluate(cfg, sets: dict, detections_of) -> dict:
@@ -217,6 +237,7 @@ def _draw(rgb: np.ndarray, boxes_labels, colour=(255, 255, 255)) -> np.ndarray:
 
 def media(cfg: Config, out: str | Path) -> list[str]:
     """Three training renders and two shifted ones of the scene with their annotated boxes."""
+    from jaxgrasp.experiments import eye_in_hand_data  # noqa: F401 (adds the "eye-in-hand" scene)
     from jaxgrasp.sim import detection_data as dd
     from jaxgrasp.sim import media as media_lib
 

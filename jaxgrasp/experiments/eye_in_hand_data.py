@@ -8,8 +8,8 @@ positions in the tray and random yaws, apart from each other; each painted a col
 independently of its class; the tray's grey level; the key light's intensity, tint and
 direction; the camera looking down from the reproduction's height +- 3 cm, shifted up to one
 stereo baseline along its x axis and 2 cm across (the left and right views of the pair both
-lie in that range), its yaw as the reproduction's; sensor noise and blur. Registered as
-``detection_data.SCENES["eye-in-hand"]``.
+lie in that range), its yaw as the reproduction's; sensor noise and blur. Importing this
+module registers it as ``detection_data.SCENES["eye-in-hand"]``.
 """
 
 from __future__ import annotations
@@ -112,3 +112,6 @@ class EyeInHandRenderer:
 
     def close(self) -> None:
         self.camera.close()
+
+
+dd.register_scene("eye-in-hand", EyeInHandRenderer, [t.name for t in default_config().targets])

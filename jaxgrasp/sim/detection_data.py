@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import colorsys
 import dataclasses
+import functools
 from pathlib import Path
 
 import cv2
@@ -177,40 +178,43 @@ class TrayRenderer:
         self.cell.close()
 
 
+def _make_table(catalogue: str, **kw):
+    from jaxgrasp.sim import table_scenes
+
+    return table_scenes.TableRenderer(getattr(table_scenes, catalogue), **kw)
+
+
 def _table(catalogue: str, **kw):
-    def make():
-        from jaxgrasp.sim import table_scenes
-
-        return table_scenes.TableRenderer(getattr(table_scenes, catalogue), **kw)
-
-    return make
+    # a picklable factory (worker processes are handed it)
+    return functools.partial(_make_table, catalogue, **kw)
 
 
 # scene name -> renderer factory: paper A's tray (eye-in-hand camera), paper B's table (four
 # objects, camera 0.5-0.6 m above), paper D's assembly parts and tools (camera 0.8-0.9 m above)
-def _eye_in_hand():
-    from jaxgrasp.experiments import eye_in_hand_data  # the reproduction's scene and config
-
-    return eye_in_hand_data.EyeInHandRenderer()
-
-
 SCENES = {
     "tray": TrayRenderer,
-    "eye-in-hand": _eye_in_hand,
     "table-b": _table("PAPER_B", workspace_half_m=0.15, camera_height_m=(0.5, 0.6)),
     "parts-d": _table("PAPER_D", workspace_half_m=0.28, camera_height_m=(0.8, 0.9)),
 }
 _CATALOGUES = {"table-b": "PAPER_B", "parts-d": "PAPER_D"}
+_REGISTERED: dict[str, tuple[str, ...]] = {}  # class names of the scenes added by register_scene
+
+
+def register_scene(name: str, factory, class_names) -> None:
+    """Add a scene: ``factory()`` makes a renderer (``sample(rng, r)``, ``close()``) of the
+    classes ``class_names``. A module-level factory, so that ``write_dataset``'s worker
+    processes can be handed it (e.g. ``jaxgrasp.experiments.eye_in_hand_data`` adds
+    "eye-in-hand", paper A's localisation scene)."""
+    SCENES[name] = factory
+    _REGISTERED[name] = tuple(class_names)
 
 
 def scene_class_names(scene: str) -> tuple[str, ...]:
     """The class names of ``scene`` (a key of ``SCENES``), in category order."""
     if scene == "tray":
         return tuple(CLASS_NAMES)
-    if scene == "eye-in-hand":
-        from jaxgrasp.experiments import eye_in_hand_data
-
-        return tuple(t.name for t in eye_in_hand_data.default_config().targets)
+    if scene in _REGISTERED:
+        return _REGISTERED[scene]
     from jaxgrasp.sim import table_scenes
 
     return table_scenes.class_names(getattr(table_scenes, _CATALOGUES[scene]))
@@ -243,7 +247,7 @@ def write_dataset(
     (out / "images").mkdir(parents=True, exist_ok=True)
     n, workers = int(n_images), min(int(workers), int(n_images))
     chunk = max(1, min(_CHUNK, -(-n // workers)))
-    jobs = [(str(out), scene, randomisation, int(seed), a, min(a + chunk, n))
+    jobs = [(str(out), SCENES[scene], randomisation, int(seed), a, min(a + chunk, n))
             for a in range(0, n, chunk)]  # fmt: skip
     bar = tqdm(total=n, desc=f"render {out.name}", disable=not progress)
     rendered = []
@@ -289,11 +293,12 @@ def write_dataset(
 _CHUNK = 25  # images per job of a worker (one renderer each)
 
 
-def _render_images(out: str, scene: str, r: Randomisation, seed: int, start: int, stop: int):
-    # images start..stop-1 as (COCO image dict, annotations with RLE masks); PNGs written
+def _render_images(out: str, factory, r: Randomisation, seed: int, start: int, stop: int):
+    # images start..stop-1 of the scene ``factory`` renders, as (COCO image dict, annotations
+    # with RLE masks); PNGs written
     from jaxgrasp.perception import coco
 
-    renderer = SCENES[scene]()
+    renderer = factory()
     done = []
     try:
         for k in range(start, stop):
