@@ -84,9 +84,9 @@ def test_localise_takes_the_target_region_from_a_detector():
     from jaxgrasp.perception import Detection
 
     cfg = config_lib.load(CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config)
-    chain, cam, T_fc, objs, model = loc._scene(cfg, paintable=True)
+    chain, cam, T_fc, objs, model = loc.scene_model(cfg, paintable=True)
     o = objs[0]  # the beam
-    loc._paint(model, o.name, np.random.default_rng(5))
+    loc.paint_target(model, o.name, np.random.default_rng(5))
     assert not np.allclose(model.material(f"{o.name}_mat").rgba[:3], o.rgba[:3])
     cx, cy = cfg.tray.center
     bid = model.geom_bodyid[scene.EyeInHandCamera(model, cam).geom_id(o.name)]

@@ -45,7 +45,8 @@ class EyeInHandRenderer:
         from jaxgrasp.sim import scene
 
         self.cfg = cfg or default_config()
-        self.chain, cam, self.T_fc, self.objects, self.model = eih._scene(self.cfg, paintable=True)
+        built = eih.scene_model(self.cfg, paintable=True)
+        self.chain, cam, self.T_fc, self.objects, self.model = built
         self.class_names = tuple(o.name for o in self.objects)
         self.min_visible_px = int(min_visible_px)
         self.camera = scene.EyeInHandCamera(self.model, cam)

@@ -94,7 +94,9 @@ PAPER = {"pos_mean_mm": 5.81, "pos_sd_mm": 2.70, "rot_mean_deg": 1.92, "rot_sd_d
 PARK = np.array([-1.0, -1.0, 0.0])  # where targets wait, out of view
 
 
-def _scene(cfg: Config, paintable: bool = False):
+def scene_model(cfg: Config, paintable: bool = False):
+    """The localisation scene: (chain, camera, T_flange_cam (4, 4), SceneObjects parked out of
+    view, compiled MjModel); ``paintable`` puts the targets' colours in their materials."""
     import mujoco
 
     import jaxgrasp as jg
@@ -130,8 +132,9 @@ def _scene(cfg: Config, paintable: bool = False):
     return chain, cam, T_fc, objs, model
 
 
-def _paint(model, name: str, rng: np.random.Generator) -> None:
-    # a colour from the detection renders' TRAINING ranges on object ``name``'s material
+def paint_target(model, name: str, rng: np.random.Generator) -> None:
+    """Paint object ``name`` (of a paintable ``scene_model``) a colour from the detection
+    renders' TRAINING ranges."""
     from jaxgrasp.sim import detection_data as dd
 
     model.mat_rgba[model.material(f"{name}_mat").id, :3] = dd.random_colour(rng)
@@ -207,7 +210,7 @@ def media(cfg: Config, out: str | Path) -> list[str]:
     from jaxgrasp.sim import media as media_lib
     from jaxgrasp.sim import scene
 
-    chain, cam, T_fc, objs, model = _scene(cfg)
+    chain, cam, T_fc, objs, model = scene_model(cfg)
     cx, cy = cfg.tray.center
     T_center = scene.look_down_pose((cx, cy), cfg.camera_height_m)
     q_left, _ = scene.stereo_pair_q(chain, T_fc, T_center, cfg.baseline_m)
@@ -232,7 +235,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    chain, cam, T_fc, objs, model = _scene(cfg, paintable=bool(cfg.detector))
+    chain, cam, T_fc, objs, model = scene_model(cfg, paintable=bool(cfg.detector))
     detector = None
     if cfg.detector:
         from jaxgrasp.experiments import learned_detector
@@ -273,7 +276,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             yaw = float(rng.uniform(-np.pi, np.pi))
             bid = body_ids[o.name]
             if detector is not None:  # its colour says nothing of its class
-                _paint(model, o.name, np.random.default_rng((cfg.seeds[0], trial, 1)))
+                paint_target(model, o.name, np.random.default_rng((cfg.seeds[0], trial, 1)))
             park = model.body_pos[bid].copy()
             model.body_pos[bid] = pos
             model.body_quat[bid] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
