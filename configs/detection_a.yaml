@@ -3,6 +3,10 @@
 # trained from scratch with SGDM, Adam and RMSProp (paper A: lr 0.001, batch 16, 30 epochs), and
 # the parallel variant (one detector per class). Simulated: renders of the tray with colours
 # drawn independently of the class (jaxgrasp/experiments/detection.py gives the setting).
+# Paper A's lr, batch and epochs; on top, because the renders randomise what real images do not
+# and no pretrained features are reachable: paper B's recipe (cosine schedule, flips, colour
+# jitter, inversion), ground relighting and YOLOv5's anchor-ratio assignment (docs/detection.md
+# gives each one's effect). Adam first: the parallel detectors use the first optimiser.
 experiment: detection
 paper: a
 data: {scene: tray, train_images: 800, test_images: 200, shifted_images: 200, seed: 0, max_boxes: 16}
@@ -14,12 +18,18 @@ model:
   head_strides: [16, 8]
   anchors_per_cell: 3
   class_balanced: true
+  match_ratio: 4.0
 train:
   epochs: 30
   batch_size: 16
   learning_rate: 0.001
-  optimisers: [sgdm, adam, rmsprop]
+  optimisers: [adam, sgdm, rmsprop]
   checkpoint_every: 5
+  schedule: cosine
+  flip_vertical: true
+  colour_jitter: true
+  invert_probability: 0.25
+  ground_relight: 0.5
 parallel: true
 confidence: 0.85
 timing_images: 20

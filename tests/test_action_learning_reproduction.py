@@ -14,6 +14,7 @@ needs_egl = pytest.mark.skipif(not EGL_OK, reason=f"no offscreen OpenGL (EGL) he
 
 
 @needs_egl
+@pytest.mark.slow  # ~45 s: two rendered episodes, twice
 def test_episodes_end_to_end_and_resume(tmp_path):
     """Two whole episodes with action learning on the CPU (render, detect, localise, push,
     grasp, verify), logged; a run killed after the first resumes and gives the same records."""

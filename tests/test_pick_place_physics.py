@@ -56,6 +56,7 @@ def test_push_moves_the_obstacle_away_from_the_target_in_physics():
 
 
 @needs_egl
+@pytest.mark.slow  # ~55 s of physics on 2 cores
 def test_pads_landing_on_a_neighbour_lower_the_clearance_and_push_it():
     """With the corrections the obstacle clearance is the share of the planned pads' footprints
     off other objects. A pen along a beam, 36 mm off its axis: the pads of the

@@ -47,6 +47,11 @@ REPRODUCTIONS = {
         "margot_depth.yaml",
         "paper C, Sec. 3.4 + Fig. 18 + Table 6: monocular depth from a moved eye-in-hand camera",
     ),
+    "margot-tracking": (
+        "jaxgrasp.experiments.margot_tracking",
+        "margot_tracking.yaml",
+        "paper C, Table 4: the seven OpenCV trackers and SIFT re-acquisition, measured",
+    ),
     "eye-in-hand-localization": (
         "jaxgrasp.experiments.eye_in_hand_localization",
         "eye_in_hand_localization.yaml",

@@ -116,7 +116,7 @@ def num_disparities(cfg: Config, baseline_m: float, focal_px: float) -> int:
     return max(16, min(rule, need))
 
 
-class _Rig:
+class Rig:
     """A scene, its renderer and the pair-taking routine for one config."""
 
     def __init__(self, cfg: Config, objects):
@@ -141,14 +141,18 @@ class _Rig:
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.renderer = scene.EyeInHandCamera(self.model, self.cam)
 
+    def pair_q(self, xy, height_m: float, baseline_m: float):
+        """Joint angles (q_left, q_right) of the views of ``pair``."""
+        T_center = self.scene.look_down_pose(xy, self.table.height + height_m)
+        return self.scene.stereo_pair_q(self.chain, self.T_fc, T_center, baseline_m)
+
     def pair(self, xy, height_m: float, baseline_m: float):
         """Left and right frames of a camera ``height_m`` above the table top at xy."""
-        T_center = self.scene.look_down_pose(xy, self.table.height + height_m)
-        q_l, q_r = self.scene.stereo_pair_q(self.chain, self.T_fc, T_center, baseline_m)
+        q_l, q_r = self.pair_q(xy, height_m, baseline_m)
         return self.renderer.render(q_l), self.renderer.render(q_r)
 
 
-def _layout(cfg: Config):
+def layout(cfg: Config):
     """SceneObjects on a grid of 3 columns, 0.16 m apart, centred on the table."""
     from jaxgrasp.sim.scene import SceneObject
 
@@ -204,7 +208,7 @@ def calibrate(cfg: Config, baseline_m: float, out: Path, progress=None):
         if progress is not None:
             progress.update(len(cfg.calibration_distances_m))
         return cal, (np.array([]), np.array([])), cal.num_disparities
-    rig = _Rig(cfg, [])
+    rig = Rig(cfg, [])
     try:
         n_disp = num_disparities(cfg, baseline_m, rig.cam.fx)
         h, w = cfg.camera.height, cfg.camera.width
@@ -231,8 +235,8 @@ def media(cfg: Config, out: str | Path) -> list[str]:
     what its camera sees (``media.arm_and_camera_view``)."""
     from jaxgrasp.sim import media as media_lib
 
-    rig = _Rig(cfg, _layout(cfg))
-    o = _layout(cfg)[0]
+    rig = Rig(cfg, layout(cfg))
+    o = layout(cfg)[0]
     T_center = rig.scene.look_down_pose(
         o.pos[:2], rig.table.height + 2 * o.half_height + cfg.distances_m[0]
     )
@@ -258,8 +262,8 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         len(cfg.calibration_distances_m) + len(cfg.objects) * len(cfg.distances_m)
     )
     bar = tqdm(total=n_total, desc="margot-depth captures", disable=not progress)
-    objs = _layout(cfg)
-    rig = _Rig(cfg, objs)
+    objs = layout(cfg)
+    rig = Rig(cfg, objs)
     records, calibrations, times = [], {}, {k: [] for k in PAPER_TIMES_MS}
     kernel = np.ones((7, 7), np.uint8)  # erode the mask by 3 px: no depth edges in the median
     try:

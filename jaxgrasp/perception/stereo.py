@@ -44,10 +44,12 @@ def stereo_disparity(
       left, right: uint8 grey or BGR images of the same size.
       num_disparities: search range [px], a positive multiple of 16.
       block_size: odd matching window size [px], 3..11.
-      wls: refine with the left-right WLS filter (paper C) instead of the raw SGBM result.
-      subpixel: refine every valid disparity by ``refine_subpixel`` (SGBM's own sub-pixel step is
-        pixel-locked: about 0.3 px mean error on fractional shifts; after refinement < 0.05 px
-        on textured surfaces).
+      wls: add the left-right WLS filter (paper C): its values fill the pixels where SGBM
+        found no match and the filter is confident; SGBM's own matches are kept, so the
+        result is at least as dense as plain SGBM.
+      subpixel: refine every valid disparity by ``refine_subpixel(..., robust=True)`` (SGBM's
+        own sub-pixel step is pixel-locked on renders: about 0.3 px mean error on fractional
+        shifts; the refinement never removes a match).
     """
     L, R = _grey(left, "left"), _grey(right, "right")
     if L.shape != R.shape:
@@ -74,22 +76,23 @@ def stereo_disparity(
         mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
     )
     disp_left = matcher.compute(L, R)  # int16, 16 x disparity; invalid: (minDisparity - 1) x 16
+    sgbm = disp_left.astype(np.float32) / 16.0
+    out = np.where(sgbm > 0, sgbm, np.nan)
     if wls:
         right_matcher = cv2.ximgproc.createRightMatcher(matcher)
         disp_right = right_matcher.compute(R, L)
         filt = cv2.ximgproc.createDisparityWLSFilter(matcher)
         filt.setLambda(float(wls_lambda))
         filt.setSigmaColor(float(wls_sigma))
-        fixed = filt.filter(disp_left, L, disparity_map_right=disp_right)
+        fixed = filt.filter(disp_left, L, disparity_map_right=disp_right).astype(np.float32) / 16.0
         conf = filt.getConfidenceMap()
-        out = fixed.astype(np.float32) / 16.0
-        out[(conf <= 0) | (out <= 0)] = np.nan
-    else:
-        out = disp_left.astype(np.float32) / 16.0
-        out[out <= 0] = np.nan
+        # SGBM's own matches stay; the filter fills where SGBM found none and trusts its value
+        # (its confidence mask alone discards good matches where the views differ in exposure
+        # or noise, and its smoothing blurs disparity edges: docs/perception.md)
+        out = np.where(np.isfinite(out), out, np.where((conf > 0) & (fixed > 0), fixed, np.nan))
     out[:, :num_disparities] = np.nan  # no full search range at the left border
     if subpixel:
-        out = refine_subpixel(L, R, out, window=max(block_size, 7))
+        out = refine_subpixel(L, R, out, window=max(block_size, 7), robust=True)
     return out
 
 
@@ -101,6 +104,7 @@ def refine_subpixel(
     window: int = 7,
     iterations: int = 3,
     max_step_px: float = 1.0,
+    robust: bool = False,
 ) -> np.ndarray:
     """Sub-pixel refinement of a disparity map by 1-D Lucas-Kanade on the intensities.
 
@@ -108,6 +112,12 @@ def refine_subpixel(
     ``window`` neighbourhood, where r = L(x) - R(x - d) and g is the horizontal gradient of R at
     x - d (both sampled bilinearly); repeated ``iterations`` times. A step larger than
     ``max_step_px`` (a bad integer match) or a window without texture leaves the pixel NaN.
+
+    ``robust=True`` is for real camera pairs, whose views differ in exposure, noise and
+    sub-pixel alignment: both images lose their local (window) mean first, so that a brightness
+    offset between the views does not pull d; a refined value is kept only where it lowers the
+    window's squared matching error; and a pixel whose refinement fails keeps its input
+    disparity instead of turning NaN, so that refining never removes a match.
 
     Args:
       left, right: uint8 grey images (H, W) of a rectified pair (right(x - d) = left(x)).
@@ -127,25 +137,33 @@ def refine_subpixel(
     if window % 2 == 0 or window < 3:
         raise ValueError(f"window must be odd and >= 3, got {window}")
     h, w = L.shape
+    if robust:  # high-pass: each pixel less its window's mean
+        L = L - cv2.boxFilter(L, -1, (window, window))
+        R = R - cv2.boxFilter(R, -1, (window, window))
     valid = np.isfinite(d0)
-    d = np.where(valid, d0, 0.0).astype(np.float32)
+    start = np.where(valid, d0, 0.0).astype(np.float32)
+    d = start.copy()
     gx = cv2.Sobel(R, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     box = lambda a: cv2.boxFilter(a, -1, (window, window), normalize=False)  # noqa: E731
+    warp = lambda img, dd: cv2.remap(img, xs - dd, ys, cv2.INTER_LINEAR,  # noqa: E731
+                                     borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    ok = valid.copy()
     for _ in range(iterations):
-        map_x = xs - d
-        Rw = cv2.remap(R, map_x, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        g = cv2.remap(gx, map_x, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        r = L - Rw
+        r = L - warp(R, d)
         # windows that straddle invalid pixels use their (zeroed) values too: mask them out
-        gv, rv = g * valid, r * valid
+        gv, rv = warp(gx, d) * valid, r * valid
         num, den = box(gv * rv), box(gv * gv)
         with np.errstate(divide="ignore", invalid="ignore"):
             step = np.where(den > 1e-3 * window * window, -num / den, np.nan)
         d = d + np.nan_to_num(step, nan=0.0)
-        valid &= np.isfinite(step)
-    out = np.where(valid & (np.abs(d - np.where(np.isfinite(d0), d0, 0)) <= max_step_px), d, np.nan)
-    return out.astype(np.float32)
+        ok &= np.isfinite(step)
+    ok &= np.abs(d - start) <= max_step_px
+    if not robust:
+        return np.where(ok, d, np.nan).astype(np.float32)
+    cost = lambda dd: box(((L - warp(R, dd)) * valid) ** 2)  # noqa: E731
+    ok &= cost(d) < cost(start)
+    return np.where(ok, d, d0).astype(np.float32)
 
 
 def block_matching_disparity(

@@ -3,7 +3,8 @@
 A scene is a robot from ``to_mjcf`` (camera on its flange, OpenCV axes) standing at the world
 origin, a table in front of it, an optional tray, and objects on the table: boxes, cylinders,
 spheres and regular prisms, matte (random-dot texture, so stereo has something to match),
-metallic (specular and reflective, little texture: the hard case of paper C) or plain colour.
+metallic (specular and reflective, little texture: the hard case of paper C), brushed (machined
+metal: tool marks under a specular finish) or plain colour.
 Lights cast shadows. Renders use MuJoCo's offscreen renderer (``MUJOCO_GL=egl`` without a
 display; on Debian: apt-get install libegl1 libegl-mesa0).
 
@@ -25,7 +26,7 @@ from jaxgrasp.sim.mjcf import format_numbers as nums
 from jaxgrasp.sim.mjcf import to_mjcf
 
 SHAPES = ("box", "cylinder", "sphere", "prism")
-MATERIALS = ("matte", "metallic", "plain")
+MATERIALS = ("matte", "metallic", "brushed", "plain")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +117,8 @@ def _geom(obj: SceneObject) -> str:
 
 def material_xml(name: str, material: str, rgba, seed: int, paintable: bool = False) -> list[str]:
     """MJCF asset lines of material ``name``: "matte" (MuJoCo's random-dot texture, so that
-    stereo matching finds texture), "metallic" (specular, reflective) or "plain".
+    stereo matching finds texture), "metallic" (specular, reflective), "brushed" (grey tool marks
+    under a specular finish) or "plain".
     (``seed`` is not read: MuJoCo draws the dots.)
 
     MuJoCo multiplies a texture's colour by its material's rgba. A matte material keeps its
@@ -132,6 +134,15 @@ def material_xml(name: str, material: str, rgba, seed: int, paintable: bool = Fa
             f'random="0.35" rgb1="{rgb}" rgb2="{dark}" width="256" height="256"/>',
             f'<material name="{name}_mat" texture="{name}_tex" texuniform="true" texrepeat="4 4" '
             f'{tint}specular="0.1" shininess="0.1"/>',
+        ]
+    if material == "brushed":
+        # machined metal: grey tool marks under a specular, slightly reflective finish (what a
+        # real part shows a tracker; plain "metallic" renders featureless)
+        return [
+            f'<texture name="{name}_tex" type="cube" builtin="flat" mark="random" '
+            f'random="0.5" rgb1="{rgb}" rgb2="{nums(0.55 * colour)}" width="128" height="128"/>',
+            f'<material name="{name}_mat" texture="{name}_tex" texuniform="true" texrepeat="2 2" '
+            'specular="0.5" shininess="0.4" reflectance="0.1"/>',
         ]
     if material == "metallic":
         return [
@@ -405,8 +416,9 @@ def look_down_pose(xy, height_m: float, yaw: float = 0.0) -> np.ndarray:
 def q_for_camera_pose(
     chain: DHChain, T_base_cam: np.ndarray, T_flange_cam: np.ndarray, *, key_seed: int = 0
 ) -> np.ndarray:
-    """Joint angles that put the eye-in-hand camera at T_base_cam (``jg.ik`` on the flange, 32
-    seeds). Raises ValueError if no seed reaches it within the default tolerances."""
+    """Joint angles that put the eye-in-hand camera at T_base_cam, (4, 4) or a batch (N, 4, 4)
+    solved in one call (``jg.ik`` on the flange, 32 seeds): (n_joints,) or (N, n_joints).
+    Raises ValueError if no seed reaches a pose within the default tolerances."""
     import jax
 
     T_f = np.asarray(T_base_cam, np.float64) @ np.linalg.inv(np.asarray(T_flange_cam, np.float64))
@@ -414,10 +426,10 @@ def q_for_camera_pose(
     r = jg.ik(
         flange, jax.numpy.asarray(T_f, flange.dtype), key=jax.random.key(key_seed), num_seeds=32
     )
-    if not bool(r.success):
+    if not bool(np.all(r.success)):
         raise ValueError(
-            f"T_base_cam is out of reach for this robot (IK position error "
-            f"{float(r.pos_err) * 1e3:.1f} mm)"
+            f"T_base_cam is out of reach for this robot (IK position error up to "
+            f"{float(np.max(r.pos_err)) * 1e3:.1f} mm)"
         )
     return np.asarray(r.q, np.float64)
 
