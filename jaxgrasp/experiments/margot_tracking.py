@@ -2,21 +2,23 @@
 simulation.
 
 Simulated setting: the PRBT 6 with a 640 x 480 C270-like camera (DFoV 55 deg) on its flange,
-rendered by MuJoCo, descending from about 0.5 m to 0.3 m over a metallic block that slides up to
-6 cm on the table among three other objects, while a grey plate passes between camera and block:
-in half of the videos over its centre (the block wholly hidden for a few frames), in the rest
-beside it (partly hidden). ``jaxgrasp.sim.track_videos`` renders them with the block's visible
-box and visible share per frame. Each of paper C's seven OpenCV trackers starts on the true box
-of the first frame and runs through every video, without and with SIFT re-acquisition
-(``jaxgrasp.perception.track``).
+rendered by MuJoCo, descending from about 0.5 m to 0.3 m over a machined metal block that slides
+up to 6 cm on the table among three other objects, while a grey plate passes between camera and
+block: in half of the videos over its centre (the block wholly hidden for a few frames), in the
+rest beside it (partly hidden). ``jaxgrasp.sim.track_videos`` renders them with the box of the
+block's whole silhouette and the share of it visible, per frame. Each of paper C's seven OpenCV
+trackers starts on the true box of the first frame and runs through every video twice
+(``jaxgrasp.perception.track``): as OpenCV gives it (its own loss reports, its own retrieval),
+and with the appearance check and SIFT re-acquisition ("+sift").
 
-Measured per tracker, over the frames where at least half of the block is visible: mean IoU with
-the true box and the share of frames tracked (IoU >= 0.5); whether it reports the loss while the
-block is wholly hidden (paper C's "stop tracking when the object is lost"); re-acquisition: the
-share of full occlusions after which it has the block again (IoU >= 0.5) within
-``reacquire_frames`` frames of its re-appearance (visible share back to 0.5); the partly hidden
-frames' IoU (paper C's "management of partial occlusions"); frames per second of ``update`` on
-this machine. Paper C's Table 4 is qualitative except the frame rates; its rows are beside ours.
+Measured per tracker, over the frames where at least half of the block is visible: mean IoU
+with the true (whole-silhouette) box and the share of frames tracked (IoU >= 0.5); whether it
+reports the loss while the block is wholly hidden (paper C's "stop tracking when the object is
+lost"); re-acquisition: the share of full occlusions after which it has the block again (IoU >=
+0.5) within ``reacquire_frames`` frames of its re-appearance (visible share back to 0.5); the
+partly hidden frames' IoU (paper C's "management of partial occlusions"); frames per second of
+``update`` on this machine. Paper C's Table 4 is qualitative except the frame rates; its rows
+are beside ours.
 """
 
 from __future__ import annotations
@@ -124,7 +126,11 @@ def score_run(steps, video, reacquire_frames: int) -> dict:
 def _track(name: str, recover: bool, cfg: Config, video) -> tuple[list, float]:
     from jaxgrasp.perception.track import Tracker, TrackStep
 
-    tr = Tracker(name, sift_recovery=recover, min_similarity=cfg.min_similarity)
+    # plain: the OpenCV tracker as it is (its own loss reports and retrieval, paper C's
+    # columns); recover: with the appearance check and SIFT re-acquisition
+    tr = Tracker(
+        name, sift_recovery=recover, min_similarity=cfg.min_similarity if recover else None
+    )
     tr.init(video.frames[0], tuple(int(v) for v in video.boxes[0]))
     steps = [TrackStep(tuple(int(v) for v in video.boxes[0]), "tracked")]
     t0 = time.perf_counter()

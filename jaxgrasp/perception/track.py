@@ -183,16 +183,17 @@ class Tracker:
         return float((a * b).sum() / den) if den > 1e-6 else -1.0
 
     def update(self, frame: np.ndarray) -> TrackStep:
-        """Track into the next frame (uint8 BGR of the init frame's size)."""
+        """Track into the next frame (uint8 BGR of the init frame's size). While the target is
+        lost, SIFT searches for it first (if enabled); the OpenCV tracker keeps running too, as
+        some find a target again by themselves (paper C: KCF, MOSSE)."""
         if self._tracker is None:
             raise ValueError("call init(frame, box) before update(frame)")
         img = checks.image(frame, "frame", channels=(3,))
-        if self.lost:
-            found = self._sift.find(img) if self._sift is not None else None
-            if found is None:
-                return TrackStep(None, "lost")
-            self._start(img, found)
-            return TrackStep(found, "recovered")
+        if self.lost and self._sift is not None:
+            found = self._sift.find(img)
+            if found is not None:
+                self._start(img, found)
+                return TrackStep(found, "recovered")
         ok, raw = self._tracker.update(img)
         box = None
         if ok:
@@ -207,4 +208,5 @@ class Tracker:
         if self.min_similarity is not None and self.similarity(img, box) < self.min_similarity:
             self.lost = True
             return TrackStep(None, "lost")
+        self.lost = False
         return TrackStep(box, "tracked")

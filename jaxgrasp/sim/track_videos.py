@@ -2,9 +2,9 @@
 approaching a metallic target that slides on the table, while a plate passes between camera and
 target (partly or wholly hiding it) among other objects.
 
-Every frame comes with the target's visible box from MuJoCo's segmentation and the share of its
-silhouette that is visible (the same view rendered without the plate), so that occlusions and
-re-appearances are known exactly.
+Every frame comes with the box of the target's silhouette from MuJoCo's segmentation (the same
+view rendered without the plate) and the share of it the plate leaves visible, so that
+occlusions and re-appearances are known exactly.
 """
 
 from __future__ import annotations
@@ -50,8 +50,9 @@ class VideoSpec:
 @dataclasses.dataclass(frozen=True)
 class Video:
     """frames (N, H, W, 3) uint8 BGR (OpenCV's order, what the trackers take); boxes (N, 4)
-    (x, y, w, h) [px] of the target's visible pixels, -1 where fewer than 30 are visible;
-    visible (N,) share of the target's silhouette not hidden by the plate."""
+    (x, y, w, h) [px] of the target's whole silhouette (the parts the plate hides included),
+    -1 where fewer than 30 of its pixels are in view; visible (N,) share of that silhouette the
+    plate leaves visible."""
 
     frames: np.ndarray
     boxes: np.ndarray
@@ -70,7 +71,9 @@ def random_spec(rng: np.random.Generator, n_frames: int = 60) -> VideoSpec:
         slide_m=float(rng.uniform(0.0, 0.06)),
         slide_yaw=float(rng.uniform(-np.pi, np.pi)),
         occluder_frames=(first, min(first + length, n_frames - 2)),
-        occluder_offset_m=0.0 if full else float(rng.uniform(0.03, 0.05)),
+        # the plate (8 cm half width, nearer the camera, so larger in the image than on the table)
+        # 7.5-9.5 cm off the block's centre hides part of it
+        occluder_offset_m=0.0 if full else float(rng.uniform(0.075, 0.095)),
         n_frames=n_frames,
     )
 
@@ -155,14 +158,14 @@ def render_video(
                 model.body_pos[pb] = start_p
             f = renderer.render(q)
             mask = f.segmentation == tid
-            whole = mask.sum()
+            whole = mask
             if a <= k <= b:  # the silhouette without the plate
                 model.body_pos[pb] = start_p
-                whole = (renderer.render(q).segmentation == tid).sum()
+                whole = renderer.render(q).segmentation == tid
             frames.append(f.rgb[..., ::-1].copy())
-            visible.append(float(mask.sum() / whole) if whole else 0.0)
-            if mask.sum() >= 30:
-                ys, xs = np.nonzero(mask)
+            visible.append(float(mask.sum() / whole.sum()) if whole.any() else 0.0)
+            if whole.sum() >= 30:  # the box a tracker should report, hidden parts included
+                ys, xs = np.nonzero(whole)
                 boxes.append([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
             else:
                 boxes.append([-1, -1, -1, -1])
