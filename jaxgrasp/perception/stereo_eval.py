@@ -76,6 +76,9 @@ class ViewDifference:
     vertical_shift_px: float = 0.0
 
     def __post_init__(self):
+        values = dataclasses.astuple(self)
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"ViewDifference fields must be finite, got {values}")
         if not self.gain > 0:
             raise ValueError(f"gain must be > 0, got {self.gain}")
         if self.noise_sigma < 0 or self.blur_sigma < 0:

@@ -154,6 +154,7 @@ class Tracker:
         self._tracker = None
         self._template = None
         self._sift = None
+        self._shape = None
         self.lost = False
 
     def _start(self, frame: np.ndarray, box) -> None:
@@ -165,7 +166,8 @@ class Tracker:
         """Start tracking the target in ``box`` (x, y, w, h) [px] of ``frame`` (uint8 BGR)."""
         img = checks.image(frame, "frame", channels=(3,))
         x, y, w, h = _check_box(box, img.shape)
-        self._template = _grey(img)[y : y + h, x : x + w].copy()
+        self._shape = img.shape
+        self._template = _grey(img[y : y + h, x : x + w]).copy()
         self._sift = SiftRecovery(self._template) if self.sift_recovery else None
         self._start(img, (x, y, w, h))
 
@@ -173,9 +175,9 @@ class Tracker:
         """Normalised cross-correlation of ``box`` in ``frame`` with the first patch, both
         averaged down to 16 x 16 (a box a few pixels off still matches; another object does not)."""
         x, y, w, h = box
-        patch = _grey(frame)[y : y + h, x : x + w]
-        if min(patch.shape) < 2:
+        if w < 2 or h < 2:
             return -1.0
+        patch = _grey(frame[y : y + h, x : x + w])  # the box only: no whole-frame conversion
         small = lambda a: cv2.resize(a, (16, 16), interpolation=cv2.INTER_AREA).astype(np.float32)  # noqa: E731
         a, b = small(patch), small(self._template)
         a, b = a - a.mean(), b - b.mean()
@@ -189,6 +191,8 @@ class Tracker:
         if self._tracker is None:
             raise ValueError("call init(frame, box) before update(frame)")
         img = checks.image(frame, "frame", channels=(3,))
+        if img.shape != self._shape:
+            raise ValueError(f"frame must be {self._shape} like the init frame, got {img.shape}")
         if self.lost and self._sift is not None:
             found = self._sift.find(img)
             if found is not None:

@@ -43,7 +43,7 @@ class VideoSpec:
         a, b = self.occluder_frames
         if not 0 <= a < b < self.n_frames:
             raise ValueError(f"occluder_frames must be 0 <= first < last < n_frames, got {(a, b)}")
-        if not self.start_height_m > self.occluder_height_m + 0.05 < self.end_height_m + 1e-9:
+        if min(self.start_height_m, self.end_height_m) < self.occluder_height_m + 0.05:
             raise ValueError("the camera must stay at least 5 cm above the occluder")
 
 
