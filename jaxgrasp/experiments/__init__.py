@@ -47,6 +47,11 @@ REPRODUCTIONS = {
         "margot_depth.yaml",
         "paper C, Sec. 3.4 + Fig. 18 + Table 6: monocular depth from a moved eye-in-hand camera",
     ),
+    "margot-segmentation": (
+        "jaxgrasp.experiments.margot_segmentation",
+        "margot_segmentation.yaml",
+        "paper C, Table 3: U2Net salient-object segmentation, generic vs metallic fine-tuned",
+    ),
     "margot-tracking": (
         "jaxgrasp.experiments.margot_tracking",
         "margot_tracking.yaml",

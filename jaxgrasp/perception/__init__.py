@@ -23,7 +23,14 @@ from jaxgrasp.perception.geometry import (
     shape_moments,
 )
 from jaxgrasp.perception.localize import TopFace, stereo_depth, top_face
-from jaxgrasp.perception.segment import clean_mask, largest_contour, mask_in_box, otsu_mask
+from jaxgrasp.perception.segment import (
+    clean_mask,
+    largest_contour,
+    mask_in_box,
+    mask_iou,
+    otsu_mask,
+    square_roi,
+)
 from jaxgrasp.perception.stereo import (
     block_matching_disparity,
     depth_from_disparity,
@@ -55,9 +62,11 @@ __all__ = [
     "largest_contour",
     "long_side_angle",
     "mask_in_box",
+    "mask_iou",
     "num_disparities_for_baseline",
     "orientation_class",
     "otsu_mask",
     "shape_moments",
+    "square_roi",
     "stereo_disparity",
 ]

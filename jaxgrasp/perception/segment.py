@@ -101,3 +101,46 @@ def mask_in_box(
     keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     out[cy0:cy1, cx0:cx1] = labels == keep
     return out
+
+
+def square_roi(box, frame_size, *, scale: float = 1.4, shift=(0.0, 0.0)) -> tuple[int, int, int]:
+    """The square region of interest around a box, as the segmenter takes it: side ``scale``
+    times the box's longer side, centred on the box's centre moved by ``shift`` (dx, dy) times
+    the side, moved (not cut) to lie inside the frame, and no larger than the frame's shorter
+    side.
+
+    Args:
+      box: (x, y, w, h) [px].
+      frame_size: (width, height) [px] of the frame.
+
+    Returns:
+      (x0, y0, side) [px], integers.
+    """
+    try:
+        x, y, w, h = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"box must be (x, y, w, h), got {box!r}") from None
+    W, H = (int(v) for v in frame_size)
+    if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
+        raise ValueError(f"box must be finite with w, h > 0, got {box!r}")
+    if x + w <= 0 or y + h <= 0 or x >= W or y >= H:
+        raise ValueError(f"box {box!r} lies outside the {W} x {H} frame")
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be positive, got {scale}")
+    side = int(round(min(scale * max(w, h), W, H)))
+    side = max(side, 2)
+    cx = x + w / 2 + float(shift[0]) * side
+    cy = y + h / 2 + float(shift[1]) * side
+    x0 = int(np.clip(round(cx - side / 2), 0, W - side))
+    y0 = int(np.clip(round(cy - side / 2), 0, H - side))
+    return x0, y0, side
+
+
+def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
+    """Paper C's eq. (4): IoU = TP / (TP + FP + FN) of two masks of the same shape (nonzero:
+    foreground); 1.0 when both are empty."""
+    p, t = np.asarray(predicted) != 0, np.asarray(truth) != 0
+    if p.shape != t.shape:
+        raise ValueError(f"predicted and truth must have the same shape, got {p.shape}, {t.shape}")
+    union = np.logical_or(p, t).sum()
+    return 1.0 if union == 0 else float(np.logical_and(p, t).sum() / union)
