@@ -38,6 +38,7 @@ nav:
   - IK MLP (paper D): ik-mlp.md
   - Perception (papers A and C): perception.md
   - Learned detection: detection.md
+  - Segmentation (paper C): segmentation.md
   - Grasping (papers B and C): grasping.md
   - Action learning (paper A): action-learning.md
   - RL baseline: rl-baseline.md

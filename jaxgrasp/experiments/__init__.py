@@ -52,6 +52,11 @@ REPRODUCTIONS = {
         "margot_segmentation.yaml",
         "paper C, Table 3: U2Net salient-object segmentation, generic vs metallic fine-tuned",
     ),
+    "margot-grasp": (
+        "jaxgrasp.experiments.margot_grasp",
+        "margot_grasp.yaml",
+        "paper C, Table 6: the whole pipeline, tracking to a grasp in MuJoCo, on metallic parts",
+    ),
     "margot-tracking": (
         "jaxgrasp.experiments.margot_tracking",
         "margot_tracking.yaml",

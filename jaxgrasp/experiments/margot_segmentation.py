@@ -12,7 +12,8 @@ Table 3's two configurations, as analogues: (1) a U2Net trained on the generic s
 augmentation (paper C: the original pretrained U2-Net); (2) that model fine-tuned on the generic
 and metallic training sets with paper C's augmentation (``augment.MaskAugment``; paper C:
 DUTS-TR and its own metallic set, augmented). Beside them the classical baseline of paper C's
-Table 1 (CLAHE, Otsu threshold, opening and closing). All three are scored on held-out metallic
+Table 1 (Otsu threshold, opening and closing). Every frame goes through CLAHE first (paper C's
+preprocessing), for training and test alike. All three are scored on held-out metallic
 frames (other seeds), by IoU = TP / (TP + FP + FN) of the post-processed mask against MuJoCo's
 segmentation, in the full 640 x 480 frame; the ROI is the one around the object's true box
 moved and resized by up to 10% (a tracker's box is not exact). Timing: one ROI per 640 x 480
@@ -144,10 +145,27 @@ def render_sets(cfg: Config, cache: Path, progress: bool = True) -> dict:
     return sets
 
 
+def preprocessed(s, side: int):
+    """The set as paper C's segmenter sees it: every frame through CLAHE (its L channel, the
+    preprocessing module), the crops cut again from the CLAHE frames at the same ROIs."""
+    import cv2
+
+    import jaxgrasp as jg
+
+    frames = np.stack([jg.perception.clahe(f, color_order="rgb") for f in s.frames])
+    images = np.stack(
+        [
+            cv2.resize(frames[f][y : y + h, x : x + w], (side, side), interpolation=cv2.INTER_AREA)
+            for f, (x, y, w, h) in zip(s.frame, s.roi, strict=True)
+        ]
+    )
+    return dataclasses.replace(s, images=images, frames=frames)
+
+
 def otsu_baseline(rgb: np.ndarray, box, roi_scale: float) -> np.ndarray:
-    """Paper C's Table 1 thresholding on the ROI: CLAHE on grey, Otsu; the side of the threshold
-    that touches the ROI's border less is the object; opening and closing; the largest region.
-    Returns the (H, W) bool mask in the frame."""
+    """Paper C's Table 1 thresholding on the ROI of a preprocessed (CLAHE) frame: Otsu on grey;
+    the side of the threshold that touches the ROI's border less is the object; opening and
+    closing; the largest region. Returns the (H, W) bool mask in the frame."""
     import cv2
 
     import jaxgrasp as jg
@@ -155,7 +173,7 @@ def otsu_baseline(rgb: np.ndarray, box, roi_scale: float) -> np.ndarray:
     H, W = rgb.shape[:2]
     x0, y0, s = jg.perception.square_roi(box, (W, H), scale=roi_scale)
     grey = cv2.cvtColor(np.ascontiguousarray(rgb[y0 : y0 + s, x0 : x0 + s]), cv2.COLOR_RGB2GRAY)
-    m = jg.perception.otsu_mask(jg.perception.clahe(grey)) > 0
+    m = jg.perception.otsu_mask(grey) > 0
     border = np.r_[m[0], m[-1], m[:, 0], m[:, -1]]
     if border.mean() > 0.5:
         m = ~m
@@ -229,7 +247,9 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    sets = render_sets(cfg, out / "cache", progress)
+    sets = {
+        k: preprocessed(v, cfg.side) for k, v in render_sets(cfg, out / "cache", progress).items()
+    }
     gen, met, test = sets["generic_train"], sets["metallic_train"], sets["metallic_test"]
     seg_g, loss_g, sec_g = _train(
         cfg, "generic", cfg.generic, gen.images, gen.masks, out, progress=progress
@@ -327,7 +347,7 @@ def _rows(ious: dict, materials: np.ndarray, ms: float) -> list[dict]:
     labels = {
         "generic": "(1) generic renders, no augmentation",
         "finetuned": "(2) fine-tuned on metallic renders, augmented",
-        "otsu": "classical: CLAHE + Otsu + opening/closing",
+        "otsu": "classical: Otsu + opening/closing",
     }
     for key, label in labels.items():
         paper = PAPER_TABLE3.get(key, (None, None))

@@ -72,9 +72,9 @@ class SalientSegmenter:
 
     def segment(self, rgb: np.ndarray, box) -> SalientMask:
         """The salient object in the square ROI around ``box`` (x, y, w, h) [px] of ``rgb``
-        (H, W, 3) uint8: the network on the ROI resized to S, its map resized back, Otsu
-        threshold, opening + closing, blur (paper C); empty where the map has no pixel above
-        0.5."""
+        (H, W, 3) uint8, the frame after paper C's preprocessing (``perception.clahe``): the
+        network on the ROI resized to S, its map resized back, Otsu threshold, opening +
+        closing, blur (paper C); empty where the map has no pixel above 0.5."""
         img = checks.image(rgb, "rgb", channels=(3,))
         H, W = img.shape[:2]
         x0, y0, s = segment.square_roi(box, (W, H), scale=self.post.roi_scale)

@@ -323,7 +323,7 @@ class SalientRenderer:
                 images.append(cv2.resize(crop, (side, side), interpolation=cv2.INTER_AREA))
                 m_crop = mk[yy : yy + s, x : x + s].astype(np.float32)
                 masks.append(cv2.resize(m_crop, (side, side), interpolation=cv2.INTER_AREA) > 0.5)
-                frame_ix.append(f)
+                frame_ix.append(len(frames) - 1)  # into the frames kept
                 rois.append((x, yy, s, s))
                 geoms.append(g)
                 materials.append(names[g])
