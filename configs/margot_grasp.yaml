@@ -11,7 +11,7 @@ parts:
   - {name: nut, shape: prism, size: [0.024, 0.012], material: brushed, mass: 0.1}
 trials: 201
 segmenter: experiments/results/margot_segmentation_cpu/segmenters/finetuned
-tracker: kcf
+tracker: medianflow  # the best box of docs/perception.md's Table 4 with SIFT (it scales with the descent)
 heights_m: [0.45, 0.35]
 n_frames: 5
 baseline_m: 0.03

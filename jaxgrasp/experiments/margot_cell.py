@@ -62,7 +62,8 @@ class Cell:
                 tuple(p.size),
                 away,
                 material=p.material,
-                rgba=(0.8, 0.8, 0.82, 1),
+                # polished steel renders near white at 0.8 (specular 1): a darker grey for it
+                rgba=(0.6, 0.6, 0.62, 1) if p.material == "metallic" else (0.8, 0.8, 0.82, 1),
                 sides=6,
             )
             for p in cfg.parts

@@ -10,7 +10,8 @@ contrast). Per trial:
 
 1. capture: the descent's frames (MuJoCo renders); the operator's selection is the part's true
    box in the first frame (paper C's operator picks the target);
-2. tracking: ``perception.track.Tracker`` (KCF with SIFT re-acquisition) follows it down;
+2. tracking: ``perception.track.Tracker`` (MedianFlow, which scales its box with the descent,
+   with SIFT re-acquisition) follows it down;
 3. CLAHE on the last frame; 4. segmentation: the trained U2Net on the square ROI around the
    tracked box (``salient_segmenter``, the committed ``margot-segmentation`` network), Otsu,
    opening + closing, blur;
@@ -81,7 +82,7 @@ class Config:
     parts: list[PartConfig] = dataclasses.field(default_factory=_default_parts)
     trials: int = 201
     segmenter: str = "experiments/results/margot_segmentation_cpu/segmenters/finetuned"
-    tracker: str = "kcf"
+    tracker: str = "medianflow"
     heights_m: list[float] = dataclasses.field(default_factory=lambda: [0.45, 0.35])
     n_frames: int = 5
     baseline_m: float = 0.03
