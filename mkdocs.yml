@@ -40,6 +40,7 @@ nav:
   - Learned detection: detection.md
   - Segmentation (paper C): segmentation.md
   - Grasping (papers B and C): grasping.md
+  - Learning from demonstration (paper B): learning-from-demonstration.md
   - Action learning (paper A): action-learning.md
   - RL baseline: rl-baseline.md
   - Benchmarks: benchmarks.md

@@ -37,7 +37,8 @@ def _specs():
 
 
 # the trainer is one code path for both specs; YOLO's compile makes its case slow (~45 s)
-@pytest.mark.parametrize("kind", ["ssd", pytest.param("yolo", marks=pytest.mark.slow)])
+@pytest.mark.slow  # ~70 s each on 2 cores; the default run resumes the salient and IK trainers
+@pytest.mark.parametrize("kind", ["ssd", "yolo"])
 def test_a_killed_run_resumes_to_the_same_parameters(tmp_path, kind):
     # with every random augmentation on, so the resumed run must redraw them all alike
     s = dt.DetectorSettings(epochs=4, batch_size=4, checkpoint_every=1, optimiser="sgdm",

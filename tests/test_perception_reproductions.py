@@ -49,6 +49,7 @@ def test_margot_depth_tiny(tmp_path):
     )
 
 
+@pytest.mark.slow  # ~60 s on 2 cores
 def test_eye_in_hand_localization_tiny(tmp_path):
     cfg = config_lib.load(CONFIG_DIR / "eye_in_hand_localization.yaml", loc.Config, ["n_trials=3"])
     doc, rows = _rows_after(loc.run, cfg, tmp_path)

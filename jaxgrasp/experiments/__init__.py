@@ -72,6 +72,11 @@ REPRODUCTIONS = {
         "lfd_grasp.yaml",
         "paper B, Table 5.4: grasp success per object (MJX trials of scored antipodal grasps)",
     ),
+    "lfd-actions": (
+        "jaxgrasp.experiments.lfd_actions",
+        "lfd_actions.yaml",
+        "paper B, Table 5.5: action primitives from rendered demonstrations (CNN-LSTM, vote)",
+    ),
     "action-learning": (
         "jaxgrasp.experiments.action_learning",
         "action_learning.yaml",

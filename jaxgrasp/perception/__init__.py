@@ -25,6 +25,7 @@ from jaxgrasp.perception.geometry import (
 from jaxgrasp.perception.localize import TopFace, stereo_depth, top_face
 from jaxgrasp.perception.segment import (
     clean_mask,
+    colour_marker,
     largest_contour,
     mask_in_box,
     mask_iou,
@@ -56,6 +57,7 @@ __all__ = [
     "ShapeMoments",
     "clahe",
     "clean_mask",
+    "colour_marker",
     "depth_from_disparity",
     "fov_from_dfov",
     "homography",

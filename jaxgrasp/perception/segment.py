@@ -144,3 +144,32 @@ def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
         raise ValueError(f"predicted and truth must have the same shape, got {p.shape}, {t.shape}")
     union = np.logical_or(p, t).sum()
     return 1.0 if union == 0 else float(np.logical_and(p, t).sum() / union)
+
+
+def colour_marker(rgb: np.ndarray, hue_deg: float, *, hue_tol_deg: float = 20.0,
+                  min_saturation: float = 0.5, min_value: float = 0.3,
+                  min_px: int = 3) -> tuple[float, float] | None:  # fmt: skip
+    """Centre (u, v) [px] of a coloured marker (a sticker, as paper B puts on the demonstrator's
+    hand and the manipulated object): the centroid of the largest region of pixels whose hue
+    is within ``hue_tol_deg`` of ``hue_deg`` and whose saturation and value (in [0, 1]) reach the
+    minima; None when that region has fewer than ``min_px`` pixels. ``rgb``: (H, W, 3) uint8."""
+    img = checks.image(rgb, "rgb", channels=(3,))
+    if not 0 <= hue_tol_deg <= 180:
+        raise ValueError(f"hue_tol_deg must be in [0, 180], got {hue_tol_deg}")
+    hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV_FULL).astype(np.float32)  # hue 0..255 on 360 deg
+    hue = hsv[..., 0] * (360.0 / 256.0)
+    d = np.abs((hue - float(hue_deg) + 180.0) % 360.0 - 180.0)
+    m = (
+        (d <= hue_tol_deg)
+        & (hsv[..., 1] >= 255 * min_saturation)
+        & (hsv[..., 2] >= 255 * min_value)
+    )
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(
+        m.astype(np.uint8), connectivity=8
+    )
+    if n < 2:
+        return None
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] < int(min_px):
+        return None
+    return float(centroids[best, 0]), float(centroids[best, 1])

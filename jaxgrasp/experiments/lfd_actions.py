@@ -1,0 +1,500 @@
+"""Reproduction of paper B's action recognition (thesis Sec. 5.5, Table 5.5), in simulation, with
+networks trained here from scratch (pretrained GoogLeNet is not reachable offline).
+
+Simulated setting: rendered demonstrations of paper B's pick-and-place task
+(``jaxgrasp.sim.demo_scripts``, ``demo_render``): five demonstrators with their own styles each
+perform the task <idle, move, pick, move, place, move, idle> under the overhead camera, each
+move MoveJ-like (a curved path) or MoveL-like (a straight line); the frame labels come from the
+script. Splits are by demonstrator (leave one demonstrator out): each fold trains on four
+people and tests on the fifth, so every score is on people the networks never saw.
+
+Per fold: the frame CNN (``action_recognition.FrameCNN``) is trained on the training frames,
+its features feed an LSTM (paper B's model) and a temporal-convolution network over 15-frame
+windows, and each window's label is voted onto its frames (paper B's sliding window). Scored
+per frame on the held-out demonstrations: the CNN alone, each sequence model without the vote
+(each frame takes the window centred on it) and with it; Table 5.5's confusion matrix is the
+LSTM's with the vote, pooled over the folds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxgrasp.experiments import common
+
+# Table 5.5 (rows: truth idle, MoveJ, MoveL, pick, place; columns: recognised)
+PAPER_TABLE55 = np.array(
+    [[50, 0, 0, 0, 0], [0, 45, 5, 0, 0], [0, 7, 43, 0, 0], [0, 0, 0, 48, 2], [0, 0, 0, 3, 47]]
+)
+PAPER_OVERALL = 0.932
+
+
+@dataclasses.dataclass(frozen=True)
+class StepsConfig:
+    steps: int = 1500
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    checkpoint_every: int = 250
+
+
+@dataclasses.dataclass(frozen=True)
+class CnnConfig(StepsConfig):
+    widths: list[int] = dataclasses.field(default_factory=lambda: [16, 32, 32, 32])
+    strided: int = 2  # the first convolutions of stride 2 (the rest keep the resolution)
+    hand_weight: float = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class LstmConfig(StepsConfig):
+    hidden: int = 256
+    projection: int = 128
+    dropout: float = 0.3
+
+
+@dataclasses.dataclass(frozen=True)
+class TcnConfig(StepsConfig):
+    channels: int = 128
+    dilations: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 4])
+    dropout: float = 0.3
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    experiment: str
+    demos_per_demonstrator: int = 24
+    fps: float = 20.0
+    side_px: int = 64
+    render_px: int = 128
+    window: int = 15
+    folds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2, 3, 4])
+    cnn: CnnConfig = dataclasses.field(default_factory=CnnConfig)
+    lstm: LstmConfig = dataclasses.field(default_factory=LstmConfig)
+    tcn: TcnConfig = dataclasses.field(default_factory=TcnConfig)
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
+    quick: list[str] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        from jaxgrasp.sim.demo_scripts import DEMONSTRATORS
+
+        if self.experiment != "lfd-actions":
+            raise ValueError(f"experiment must be 'lfd-actions', got {self.experiment!r}")
+        if self.demos_per_demonstrator < 1:
+            raise ValueError(
+                f"demos_per_demonstrator must be >= 1, got {self.demos_per_demonstrator}"
+            )
+        if not self.folds or any(not 0 <= f < len(DEMONSTRATORS) for f in self.folds):
+            raise ValueError(
+                f"folds must name held-out demonstrators in [0, "
+                f"{len(DEMONSTRATORS)}), got {self.folds}"
+            )
+        if len(set(self.folds)) != len(self.folds):
+            raise ValueError(f"folds must not repeat a demonstrator, got {self.folds}")
+        if self.window < 1 or self.side_px < 16 or self.render_px < self.side_px:
+            raise ValueError("need window >= 1 and 16 <= side_px <= render_px")
+
+
+METHODS = ("cnn", "lstm", "lstm_vote", "tcn", "tcn_vote")
+
+
+def render_demos(cfg: Config, cache: Path, progress: bool = True):
+    """Every demonstration (``demos_per_demonstrator`` per person), rendered or read back
+    from ``cache`` (an npz of an earlier run with the same settings)."""
+    from jaxgrasp.io import atomic_path
+    from jaxgrasp.sim import demo_render
+
+    n = cfg.demos_per_demonstrator
+    stamp = f"{n}:{cfg.fps}:{cfg.side_px}:{cfg.render_px}:{cfg.seeds[0]}:tracks"
+    path = cache / "demos.npz"
+    if path.exists():
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["stamp"]) == stamp:
+                return demo_render.DemoSet(
+                    *(z[f.name] for f in dataclasses.fields(demo_render.DemoSet))
+                )
+    from jaxgrasp.sim.demo_scripts import DEMONSTRATORS
+
+    who = [d for d in range(len(DEMONSTRATORS)) for _ in range(n)]
+    seeds = [1000 * cfg.seeds[0] + i for _ in DEMONSTRATORS for i in range(n)]
+    r = demo_render.DemoRenderer(side_px=cfg.side_px, render_px=cfg.render_px)
+    try:
+        s = demo_render.render_set(r, seeds, who, fps=cfg.fps, progress=progress)
+    finally:
+        r.close()
+    cache.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, stamp=stamp, **dataclasses.asdict(s))
+    return s
+
+
+def _settings(c: StepsConfig, **extra):
+    from jaxgrasp.learning.action_recognition import RecognitionSettings
+
+    return RecognitionSettings(c.steps, c.batch_size, c.learning_rate, c.checkpoint_every, **extra)
+
+
+def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True) -> dict:
+    """Train on every demonstrator but ``held_out``, predict the held-out frames. Returns
+    {"truth": (n,), method: (n,) predicted labels, "demo": (n,) demonstration index,
+    "seconds": {...}} (n: the held-out frames)."""
+    from jaxgrasp.learning import action_recognition as ar
+
+    per_frame = np.repeat(demos.demonstrator, np.diff(demos.start))
+    train = per_frame != held_out
+    train_demos = np.flatnonzero(demos.demonstrator != held_out)
+    start_train = np.r_[0, np.cumsum(np.diff(demos.start)[train_demos])]
+    ckpt = out / "checkpoints" / f"fold{held_out}"
+    seconds = {}
+    t0 = time.perf_counter()
+    cnn = ar.FrameCNN(widths=tuple(cfg.cnn.widths), n_strided=cfg.cnn.strided)
+    cnn_params, cnn_loss = ar.train_frame_cnn(
+        cnn,
+        _settings(cfg.cnn, hand_weight=cfg.cnn.hand_weight),
+        demos.frames[train],
+        demos.labels[train],
+        demos.hand_px[train],
+        demos.hand_state[train],
+        seed=cfg.seeds[0],
+        checkpoint_dir=ckpt / "cnn",
+        progress=progress,
+    )
+    heads = ar.frame_outputs(cnn, cnn_params, demos.frames)
+    seconds["cnn"] = time.perf_counter() - t0
+    # what the sequence models read: the CNN's features and the two stickers' tracks
+    features = np.concatenate([heads.features, ar.track_features(demos.tracks, cfg.side_px)], 1)
+    test_demos = np.flatnonzero(demos.demonstrator == held_out)
+    pred = {k: [] for k in METHODS}
+    truth, demo_of = [], []
+    for d in test_demos:
+        sl = demos.demo(d)
+        truth.append(demos.labels[sl])
+        demo_of.append(np.full(sl.stop - sl.start, d))
+        pred["cnn"].append(heads.logits[sl].argmax(1))
+    losses = {"cnn": cnn_loss}
+    models = {
+        "lstm": ar.LSTMClassifier(cfg.lstm.hidden, cfg.lstm.projection, cfg.lstm.dropout),
+        "tcn": ar.TemporalConvClassifier(
+            cfg.tcn.channels, tuple(cfg.tcn.dilations), cfg.tcn.dropout
+        ),
+    }
+    for name, model in models.items():
+        t0 = time.perf_counter()
+        trained, losses[name] = ar.train_sequence_model(
+            model,
+            _settings(getattr(cfg, name)),
+            features[train],
+            demos.labels[train],
+            start_train,
+            window=cfg.window,
+            seed=cfg.seeds[0],
+            checkpoint_dir=ckpt / name,
+            progress=progress,
+            desc=f"train {name} (fold {held_out})",
+        )
+        seconds[name] = time.perf_counter() - t0
+        for d in test_demos:
+            sl = demos.demo(d)
+            n = sl.stop - sl.start
+            win = ar.window_probabilities(trained, features[sl], cfg.window).argmax(1)
+            pred[name].append(ar.centred_window_labels(win, n, cfg.window))
+            pred[f"{name}_vote"].append(ar.window_vote(win, n, cfg.window))
+    return {
+        "truth": np.concatenate(truth),
+        "demo": np.concatenate(demo_of),
+        **{k: np.concatenate(v) for k, v in pred.items()},
+        "losses": losses,
+        "seconds": seconds,
+    }
+
+
+def _fold_stamp(cfg: Config) -> str:
+    c = dataclasses.asdict(cfg)
+    c.pop("folds"), c.pop("quick")
+    return repr(c)
+
+
+def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
+    """Every fold (trained, or read back from ``folds/`` of an earlier run with the same
+    settings), pooled into Table 5.5 and the accuracies; results.json, report.md, PNGs."""
+    from jaxgrasp.io import atomic_path
+    from jaxgrasp.sim.demo_scripts import DEMONSTRATORS, PRIMITIVES
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    demos = render_demos(cfg, out / "cache", progress)
+    folds, seconds, losses = {}, {}, {}
+    for k in cfg.folds:
+        path = out / "folds" / f"fold{k}.npz"
+        if path.exists():
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["stamp"]) == _fold_stamp(cfg):
+                    folds[k] = {m: z[m] for m in ("truth", "demo", *METHODS)}
+                    seconds[k] = {m: float(z[f"sec_{m}"]) for m in ("cnn", "lstm", "tcn")}
+                    losses[k] = {m: z[f"loss_{m}"] for m in ("cnn", "lstm", "tcn")}
+                    continue
+        r = run_fold(cfg, demos, k, out, progress)
+        folds[k], seconds[k], losses[k] = r, r["seconds"], r["losses"]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez(
+                tmp,
+                stamp=_fold_stamp(cfg),
+                **{m: r[m] for m in ("truth", "demo", *METHODS)},
+                **{f"sec_{m}": v for m, v in r["seconds"].items()},
+                **{f"loss_{m}": v for m, v in r["losses"].items()},
+            )
+    truth = np.concatenate([folds[k]["truth"] for k in cfg.folds])
+    pred = {m: np.concatenate([folds[k][m] for k in cfg.folds]) for m in METHODS}
+    demo_of = np.concatenate([folds[k]["demo"] for k in cfg.folds])
+    n_cls = len(PRIMITIVES)
+    confusion = {m: _confusion(truth, pred[m], n_cls) for m in METHODS}
+    segments = _segment_confusion(truth, pred["lstm_vote"], demo_of, n_cls)
+    rows = _rows(confusion, segments, {k: folds[k] for k in cfg.folds}, PRIMITIVES)
+    figures = [
+        _figure_confusion(out, confusion["lstm_vote"], PRIMITIVES),
+        _figure_accuracy(out, confusion, {k: folds[k] for k in cfg.folds}, DEMONSTRATORS),
+        _figure_timeline(out, folds[cfg.folds[-1]], PRIMITIVES),
+        _figure_losses(out, losses),
+    ]
+    n_frames = int(np.diff(demos.start).sum())
+    setting = (
+        f"simulated: {len(demos.demonstrator)} rendered demonstrations of paper B's pick-and-"
+        f"place task ({cfg.demos_per_demonstrator} by each of {len(DEMONSTRATORS)} "
+        f"demonstrators, {n_frames} frames at {cfg.fps:g} fps, overhead camera rendered at "
+        f"{cfg.render_px} px and seen at {cfg.side_px} x {cfg.side_px}); leave one "
+        f"demonstrator out (folds {cfg.folds}); frame CNN, LSTM ({cfg.lstm.hidden} hidden) and "
+        f"temporal convolution trained from scratch here; {cfg.window}-frame windows"
+    )
+    result = common.results_document(
+        "lfd-actions",
+        cfg,
+        rows,
+        setting=setting,
+        extra={
+            "confusion": {m: c.tolist() for m, c in confusion.items()},
+            "segment_confusion": segments.tolist(),
+            "primitives": list(PRIMITIVES),
+            "training_seconds": {str(k): v for k, v in seconds.items()},
+            "figures": figures,
+            "wall_seconds": time.perf_counter() - t_start,
+        },
+    )
+    common.write_results(
+        out,
+        result,
+        title="Paper B, Table 5.5: action-primitive recognition",
+        sections=_table_md(confusion["lstm_vote"], segments, PRIMITIVES),
+    )
+    return result
+
+
+def _confusion(truth, pred, n: int) -> np.ndarray:
+    c = np.zeros((n, n), np.int64)
+    np.add.at(c, (truth, pred), 1)
+    return c
+
+
+def _segment_confusion(truth, pred, demo_of, n: int) -> np.ndarray:
+    """Each true segment (a run of one primitive in one demonstration) against the label most
+    of its frames were given."""
+    from jaxgrasp.sim.demo_scripts import runs
+
+    c = np.zeros((n, n), np.int64)
+    for d in np.unique(demo_of):
+        sel = demo_of == d
+        t, p = truth[sel], pred[sel]
+        for label, a, b in runs(t):
+            c[label, np.bincount(p[a:b], minlength=n).argmax()] += 1
+    return c
+
+
+def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dict]:
+    c = confusion["lstm_vote"]
+    paper_rate = PAPER_TABLE55.diagonal() / PAPER_TABLE55.sum(1)
+    rows = [
+        common.row(
+            "overall frame accuracy, LSTM + 15-frame vote", "", PAPER_OVERALL, c.trace() / c.sum()
+        )
+    ]
+    for i, name in enumerate(names):
+        rows.append(
+            common.row(
+                f"{name}: frames recognised (LSTM + vote)",
+                "",
+                paper_rate[i],
+                c[i, i] / max(1, c[i].sum()),
+            )
+        )
+    j, l_ = names.index("MoveJ"), names.index("MoveL")
+    rows.append(
+        common.row(
+            "MoveJ frames taken for MoveL (LSTM + vote)", "", 5 / 50, c[j, l_] / max(1, c[j].sum())
+        )
+    )
+    rows.append(
+        common.row(
+            "MoveL frames taken for MoveJ (LSTM + vote)", "", 7 / 50, c[l_, j] / max(1, c[l_].sum())
+        )
+    )
+    labels = {
+        "cnn": "frame CNN alone",
+        "lstm": "LSTM, no vote",
+        "tcn": "temporal conv, no vote",
+        "tcn_vote": "temporal conv + vote",
+    }
+    for m, label in labels.items():
+        rows.append(
+            common.row(
+                f"overall frame accuracy, {label}",
+                "",
+                None,
+                confusion[m].trace() / confusion[m].sum(),
+            )
+        )
+    rows.append(
+        common.row(
+            "segments recognised (most frames right), LSTM + vote",
+            "",
+            None,
+            segments.trace() / segments.sum(),
+        )
+    )
+    for k, f in folds.items():
+        rows.append(
+            common.row(
+                f"held-out demonstrator d{k + 1}: frame accuracy, LSTM + vote",
+                "",
+                None,
+                float(np.mean(f["lstm_vote"] == f["truth"])),
+            )
+        )
+    return rows
+
+
+def _table_md(c: np.ndarray, segments: np.ndarray, names) -> str:
+    scaled = c / c.sum(1, keepdims=True) * 50
+    lines = [
+        "",
+        "## Table 5.5, analogue (LSTM + vote; frames scaled to 50 per class, paper's in brackets)",
+        "",
+        "| truth \\ recognised | " + " | ".join(names) + " |",
+        "|---" * (len(names) + 1) + "|",
+    ]
+    for i, name in enumerate(names):
+        cells = [f"{scaled[i, j]:.1f} ({PAPER_TABLE55[i, j]})" for j in range(len(names))]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Raw frame counts:",
+        "",
+        "| truth \\ recognised | " + " | ".join(names) + " |",
+        "|---" * (len(names) + 1) + "|",
+    ]
+    for i, name in enumerate(names):
+        lines.append(f"| {name} | " + " | ".join(str(int(v)) for v in c[i]) + " |")
+    lines += [
+        "",
+        "Segments (each true segment against the label most of its frames got):",
+        "",
+        "| truth \\ recognised | " + " | ".join(names) + " |",
+        "|---" * (len(names) + 1) + "|",
+    ]
+    for i, name in enumerate(names):
+        lines.append(f"| {name} | " + " | ".join(str(int(v)) for v in segments[i]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _figure_confusion(out: Path, c: np.ndarray, names) -> str:
+    plt = _plt()
+    rate = c / c.sum(1, keepdims=True)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    im = ax.imshow(rate, cmap="Blues", vmin=0, vmax=1)
+    for i in range(len(names)):
+        for j in range(len(names)):
+            ax.text(
+                j,
+                i,
+                f"{rate[i, j]:.2f}",
+                ha="center",
+                va="center",
+                color="white" if rate[i, j] > 0.5 else "black",
+            )
+    ax.set_xticks(range(len(names)), names)
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("recognised")
+    ax.set_ylabel("truth")
+    ax.set_title("held-out demonstrators, LSTM + 15-frame vote")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    return common.save_png(fig, out, "table55_confusion.png")
+
+
+def _figure_accuracy(out: Path, confusion: dict, folds: dict, demonstrators) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    methods = list(confusion)
+    x = np.arange(len(folds))
+    for i, m in enumerate(methods):
+        acc = [np.mean(f[m] == f["truth"]) for f in folds.values()]
+        ax.bar(x + (i - len(methods) / 2 + 0.5) * 0.16, acc, 0.16, label=m)
+    ax.set_xticks(x, [f"held out {demonstrators[k].name}" for k in folds])
+    ax.set_ylabel("frame accuracy")
+    ax.set_ylim(0, 1)
+    ax.axhline(PAPER_OVERALL, color="k", ls="--", lw=1, label="paper B (93.2%)")
+    ax.legend(fontsize=7, ncols=3)
+    ax.grid(True, axis="y", alpha=0.3)
+    return common.save_png(fig, out, "accuracy_by_fold.png")
+
+
+def _figure_timeline(out: Path, fold: dict, names) -> str:
+    """Truth and recognised labels over the first held-out demonstrations of a fold."""
+    plt = _plt()
+    demos = np.unique(fold["demo"])[:3]
+    sel = np.isin(fold["demo"], demos)
+    fig, ax = plt.subplots(figsize=(9, 2.6))
+    for row, key in enumerate(("truth", "cnn", "lstm", "lstm_vote", "tcn_vote")):
+        ax.scatter(
+            np.arange(sel.sum()),
+            np.full(sel.sum(), row),
+            c=fold[key][sel],
+            cmap="tab10",
+            vmin=0,
+            vmax=9,
+            marker="s",
+            s=6,
+        )
+    ax.set_yticks(range(5), ["truth", "CNN", "LSTM", "LSTM + vote", "TCN + vote"])
+    ax.set_xlabel("frame (three held-out demonstrations)")
+    handles = [
+        plt.Line2D([], [], marker="s", ls="", color=plt.cm.tab10(i), label=n)
+        for i, n in enumerate(names)
+    ]
+    ax.legend(handles=handles, ncols=5, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 1.3))
+    return common.save_png(fig, out, "timeline.png")
+
+
+def _figure_losses(out: Path, losses: dict) -> str:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3))
+    for ax, m in zip(axes, ("cnn", "lstm", "tcn"), strict=True):
+        for k, per in losses.items():
+            v = np.asarray(per[m])
+            ax.plot(np.convolve(v, np.ones(20) / 20, mode="valid"), label=f"fold {k}", lw=0.8)
+        ax.set_title(f"{m} training loss (20-step mean)")
+        ax.set_yscale("log")
+        ax.set_xlabel("step")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    return common.save_png(fig, out, "training_loss.png")
