@@ -251,7 +251,9 @@ def test_colour_marker_finds_the_largest_sticker_and_wraps_hue():
 def test_track_features_scale_and_flag_missing_markers():
     tracks = np.array([[0.0, 63.0, np.nan, np.nan], [31.5, 31.5, 63.0, 0.0]])
     f = ar.track_features(tracks, 64)
-    np.testing.assert_allclose(f, [[-1, 1, 1, 0, 0, 0], [0, 0, 1, 1, -1, 1]], atol=1e-6)
+    np.testing.assert_allclose(
+        f, [[-1, 1, 1, 0, 0, 0, 0, 0], [0, 0, 1, 1, -1, 1, -1, 1]], atol=1e-6
+    )
     with pytest.raises(ValueError, match="tracks"):
         ar.track_features(np.zeros((3, 3)), 64)
 
@@ -338,3 +340,72 @@ def test_a_tiny_lfd_actions_run_and_its_rerun(tmp_path):
     # a second run reads the rendered demonstrations and the finished fold back
     again = X.run(cfg, tmp_path, progress=False)
     assert again["rows"] == result["rows"]
+
+
+# ------------------------------------------------------------------------ grammar decoding
+
+
+def test_soft_vote_is_the_mean_of_the_covering_windows():
+    from jaxgrasp.learning import grammar
+
+    p = np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]])  # windows of 2 over 4 frames
+    np.testing.assert_allclose(
+        grammar.soft_vote(p, 4, 2), [[1, 0], [0.5, 0.5], [0.25, 0.75], [0.5, 0.5]]
+    )
+    np.testing.assert_allclose(grammar.soft_vote(p[:1], 1, 15), p[:1])  # one short window
+    with pytest.raises(ValueError, match="window_probabilities"):
+        grammar.soft_vote(p, 9, 2)
+
+
+def _score(p, labels):
+    return np.log(np.maximum(p[np.arange(len(labels)), labels], 1e-6)).sum()
+
+
+def test_grammar_decoding_is_the_best_parse_by_brute_force():
+    import itertools
+
+    from jaxgrasp.learning import grammar
+
+    slots = ((0,), (1, 2), (3,), (0,))
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        T = int(rng.integers(4, 10))
+        p = rng.dirichlet(np.ones(4), T)
+        best = -np.inf
+        for cuts in itertools.combinations(range(1, T), len(slots) - 1):
+            bounds = (0, *cuts, T)
+            for choice in itertools.product(*slots):
+                labels = np.concatenate(
+                    [
+                        np.full(b - a, c)
+                        for a, b, c in zip(bounds[:-1], bounds[1:], choice, strict=True)
+                    ]
+                )
+                best = max(best, _score(p, labels))
+        decoded = grammar.decode(p, slots)
+        assert _score(p, decoded) == pytest.approx(best, abs=1e-9)
+        runs_ = ds.runs(decoded)
+        assert [lab in s for (lab, _, _), s in zip(runs_, slots, strict=True)] == [True] * len(
+            runs_
+        )
+
+
+def test_grammar_decoding_puts_pick_before_place():
+    from jaxgrasp.learning import grammar
+
+    truth = _truth((0, 10), (2, 12), (3, 10), (1, 12), (4, 10), (2, 12), (0, 10))
+    p = np.full((len(truth), 5), 0.05)
+    p[np.arange(len(truth)), truth] = 0.8
+    # the recogniser swaps pick and place: a vote keeps the swap, the grammar cannot
+    swapped = truth.copy()
+    swapped[truth == 3], swapped[truth == 4] = 4, 3
+    q = np.full_like(p, 0.05)
+    q[np.arange(len(truth)), swapped] = 0.6
+    q[np.arange(len(truth)), truth] = np.maximum(q[np.arange(len(truth)), truth], 0.3)
+    slots = ((0,), (1, 2), (3,), (1, 2), (4,), (1, 2), (0,))
+    np.testing.assert_array_equal(grammar.decode(p, slots), truth)
+    np.testing.assert_array_equal(grammar.decode(q, slots), truth)
+    with pytest.raises(ValueError, match="cannot hold"):
+        grammar.decode(p[:5], slots)
+    with pytest.raises(ValueError, match="outside"):
+        grammar.decode(p, ((0,), (7,)))

@@ -97,7 +97,15 @@ class Config:
             raise ValueError("need window >= 1 and 16 <= side_px <= render_px")
 
 
-METHODS = ("cnn", "lstm", "lstm_vote", "tcn", "tcn_vote")
+METHODS = ("cnn", "lstm", "lstm_vote", "lstm_grammar", "tcn", "tcn_vote", "tcn_grammar")
+
+
+def grammar_slots() -> tuple:
+    """Paper B's task grammar as ``learning.grammar`` slots (move = MoveJ or MoveL)."""
+    from jaxgrasp.sim import demo_scripts as ds
+
+    move = (ds.MOVEJ, ds.MOVEL)
+    return ((ds.IDLE,), move, (ds.PICK,), move, (ds.PLACE,), move, (ds.IDLE,))
 
 
 def render_demos(cfg: Config, cache: Path, progress: bool = True):
@@ -141,6 +149,7 @@ def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True
     {"truth": (n,), method: (n,) predicted labels, "demo": (n,) demonstration index,
     "seconds": {...}} (n: the held-out frames)."""
     from jaxgrasp.learning import action_recognition as ar
+    from jaxgrasp.learning import grammar
 
     per_frame = np.repeat(demos.demonstrator, np.diff(demos.start))
     train = per_frame != held_out
@@ -163,8 +172,11 @@ def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True
     )
     heads = ar.frame_outputs(cnn, cnn_params, demos.frames)
     seconds["cnn"] = time.perf_counter() - t0
-    # what the sequence models read: the CNN's features and the two stickers' tracks
-    features = np.concatenate([heads.features, ar.track_features(demos.tracks, cfg.side_px)], 1)
+    # what the sequence models read: the two stickers' tracks and the CNN's estimate of the
+    # hand's state (its 128 features themselves let the models learn the training people)
+    features = np.concatenate(
+        [ar.track_features(demos.tracks, cfg.side_px), ar.state_features(heads)], 1
+    )
     test_demos = np.flatnonzero(demos.demonstrator == held_out)
     pred = {k: [] for k in METHODS}
     truth, demo_of = [], []
@@ -198,9 +210,12 @@ def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True
         for d in test_demos:
             sl = demos.demo(d)
             n = sl.stop - sl.start
-            win = ar.window_probabilities(trained, features[sl], cfg.window).argmax(1)
+            probs = ar.window_probabilities(trained, features[sl], cfg.window)
+            win = probs.argmax(1)
             pred[name].append(ar.centred_window_labels(win, n, cfg.window))
             pred[f"{name}_vote"].append(ar.window_vote(win, n, cfg.window))
+            soft = grammar.soft_vote(probs, n, cfg.window)
+            pred[f"{name}_grammar"].append(grammar.decode(soft, grammar_slots()))
     return {
         "truth": np.concatenate(truth),
         "demo": np.concatenate(demo_of),
@@ -345,6 +360,8 @@ def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dic
         "lstm": "LSTM, no vote",
         "tcn": "temporal conv, no vote",
         "tcn_vote": "temporal conv + vote",
+        "lstm_grammar": "LSTM + grammar decoding",
+        "tcn_grammar": "temporal conv + grammar decoding",
     }
     for m, label in labels.items():
         rows.append(
@@ -463,8 +480,16 @@ def _figure_timeline(out: Path, fold: dict, names) -> str:
     plt = _plt()
     demos = np.unique(fold["demo"])[:3]
     sel = np.isin(fold["demo"], demos)
-    fig, ax = plt.subplots(figsize=(9, 2.6))
-    for row, key in enumerate(("truth", "cnn", "lstm", "lstm_vote", "tcn_vote")):
+    fig, ax = plt.subplots(figsize=(9, 3.0))
+    rows = {
+        "truth": "truth",
+        "cnn": "CNN",
+        "lstm_vote": "LSTM + vote",
+        "lstm_grammar": "LSTM + grammar",
+        "tcn_vote": "TCN + vote",
+        "tcn_grammar": "TCN + grammar",
+    }
+    for row, key in enumerate(rows):
         ax.scatter(
             np.arange(sel.sum()),
             np.full(sel.sum(), row),
@@ -475,7 +500,7 @@ def _figure_timeline(out: Path, fold: dict, names) -> str:
             marker="s",
             s=6,
         )
-    ax.set_yticks(range(5), ["truth", "CNN", "LSTM", "LSTM + vote", "TCN + vote"])
+    ax.set_yticks(range(len(rows)), list(rows.values()))
     ax.set_xlabel("frame (three held-out demonstrations)")
     handles = [
         plt.Line2D([], [], marker="s", ls="", color=plt.cm.tab10(i), label=n)

@@ -373,18 +373,28 @@ def _jitted_apply(model):
 def track_features(tracks, side_px: int) -> np.ndarray:
     """Marker tracks (N, 2K) [px] (K markers' (u, v); NaN where a marker was not found) ->
     (N, 3K) features: each marker's (u, v) scaled to [-1, 1] (0 where not found) and 1 / 0 for
-    found / not found. Paper B tracks stickers on the hand and the manipulated object."""
+    found / not found; with two markers (paper B's stickers: the hand's, then the manipulated
+    object's) also the hand's offset from the object (2 more; 0 unless both were found)."""
     t = np.asarray(tracks, np.float64)
     if t.ndim != 2 or t.shape[1] % 2 or len(t) == 0:
         raise ValueError(f"tracks must be a non-empty (N, 2K) array, got shape {t.shape}")
     if int(side_px) < 2:
         raise ValueError(f"side_px must be >= 2, got {side_px}")
-    out = []
+    out, uvs = [], []
     for k in range(t.shape[1] // 2):
         uv = t[:, 2 * k : 2 * k + 2]
         found = np.all(np.isfinite(uv), 1)
-        out += [np.where(found[:, None], uv / (side_px - 1) * 2 - 1, 0.0), found[:, None]]
+        uvs.append(np.where(found[:, None], uv / (side_px - 1) * 2 - 1, np.nan))
+        out += [np.nan_to_num(uvs[-1]), found[:, None]]
+    if len(uvs) == 2:
+        out.append(np.nan_to_num(uvs[0] - uvs[1]))
     return np.concatenate(out, 1).astype(np.float32)
+
+
+def state_features(heads: FrameHeads) -> np.ndarray:
+    """(N, 4) what FrameCNN's heads estimate of each frame: the logit of the hand's being in
+    view, its height and opening (standardised), the logit of its holding the object."""
+    return np.concatenate([np.asarray(heads.hand)[:, 2:], np.asarray(heads.state)], 1)
 
 
 def demo_windows(start: np.ndarray, window: int = WINDOW) -> np.ndarray:
