@@ -56,6 +56,22 @@ def write_json_atomic(obj, path: str | Path) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2))
 
 
+def save_npz_atomic(path: str | Path, **arrays) -> None:
+    """NumPy arrays (no objects) as an ``.npz`` at ``path``, atomically."""
+    import numpy as np
+
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, **arrays)
+
+
+def load_npz(path: str | Path) -> dict:
+    """The arrays of an ``.npz`` (pickled objects refused), read into memory."""
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
 def versions() -> dict[str, str]:
     """Python's version and those of ``RECORDED_PACKAGES`` that are installed."""
     import importlib.metadata as md

@@ -30,11 +30,15 @@ def test_lfd_grasp_tiny(tmp_path):
             "attempts=[4]",
             "chunk=4",
             "objects=[{name: square, shape: box, size: [0.03, 0.03, 0.015]}]",
+            "graspnet.demos.per_demonstrator=2",
+            "graspnet.train.steps=40",
         ],
     )
     lfd_grasp.run(cfg, tmp_path, progress=False)
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["per_object"]["square"]["4"]["rate"] >= 0.75
+    assert doc["per_object"]["square"]["4"]["graspnet"]["attempts"] == 4  # beside the scorer
+    assert (tmp_path / "models" / "graspnet_demos" / "network.json").exists()
     assert (tmp_path / "grasp_success.png").read_bytes()[:4] == b"\x89PNG"
 
 

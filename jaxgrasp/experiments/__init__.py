@@ -77,6 +77,16 @@ REPRODUCTIONS = {
         "lfd_actions.yaml",
         "paper B, Table 5.5: action primitives from rendered demonstrations (CNN-LSTM, vote)",
     ),
+    "lfd-program": (
+        "jaxgrasp.experiments.lfd_program",
+        "lfd_program.yaml",
+        "paper B end to end: demonstration -> program -> the FANUC picks and places in MuJoCo",
+    ),
+    "lfd-graspnet": (
+        "jaxgrasp.experiments.lfd_graspnet",
+        "lfd_graspnet.yaml",
+        "paper B, Sec. 4.2.3: GraspNet from demonstrations and from MJX trials vs analytic, GG-CNN",
+    ),
     "action-learning": (
         "jaxgrasp.experiments.action_learning",
         "action_learning.yaml",

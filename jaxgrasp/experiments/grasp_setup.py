@@ -1,10 +1,13 @@
-"""What the two grasp reproductions (lfd-grasp, grasp-quality) share: the settings of the
-perception noise, the antipodal scorer and the gripper, and a filmed trial for their reports."""
+"""What the grasp reproductions (lfd-grasp, grasp-quality, lfd-graspnet) share: the settings of
+the perception noise, the antipodal scorer and the gripper, the scorer's grasp at a perceived
+pose, and a filmed trial for their reports."""
 
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,3 +64,31 @@ def film_trial(obj, grasp, pose, gripper, friction: float, out: Path, name: str)
         cam.close()
     hold = frames[int(0.8 * (len(frames) - 1))]
     return [media.save_gif(out / f"{name}.gif", frames), media.save_png(out / f"{name}.png", hold)]
+
+
+def scorer_grasps(obj, seen, scorer: ScorerConfig, gripper: GripperConfig):
+    """The analytic scorer's top grasp on ``obj``'s silhouette at each perceived pose ``seen``
+    (n, 3) (x, y [m], yaw [rad]): (grasps (n, 4) x, y [m], gripper yaw [rad], opening [m],
+    zeros where none; found (n,) bool; score (n,))."""
+    import jax.numpy as jnp
+
+    import jaxgrasp as jg
+
+    fp = obj.footprint()
+    c, s = np.cos(seen[:, 2]), np.sin(seen[:, 2])
+    R = np.stack([np.c_[c, -s], np.c_[s, c]], axis=1)  # (n, 2, 2)
+    silhouettes = np.einsum("nij,mj->nmi", R, fp) + seen[:, None, :2]
+    g = jg.grasp.antipodal_grasps(
+        jnp.asarray(silhouettes, jnp.float32),
+        mu=scorer.mu,
+        gripper_width=gripper.max_opening - 0.01,  # leave 5 mm of clearance per side
+        pad_length=scorer.pad_length,
+        top_k=1,
+        n_samples=scorer.n_samples,
+    )
+    found = np.array(g.valid[:, 0])
+    # jaws close along the grasp line: the gripper's y axis is the line's direction
+    grasp = np.c_[np.asarray(g.center[:, 0]), np.asarray(g.angle[:, 0]) - 0.5 * np.pi,
+                  np.asarray(g.width[:, 0])]  # fmt: skip
+    grasp[~found] = [0.0, 0.0, 0.0, 0.0]
+    return grasp, found, np.asarray(g.score[:, 0])

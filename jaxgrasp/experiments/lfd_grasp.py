@@ -6,9 +6,12 @@ view gives its silhouette (the footprint projected at the *perceived* pose: the 
 Gaussian noise with our eye-in-hand localisation's measured error), ``jg.grasp.antipodal_grasps``
 picks the best antipodal grasp on it, and a free-floating parallel-jaw gripper executes it in
 MJX (``jaxgrasp.sim.grasp_trials``: approach 100 mm above, descend, close, lift 10 cm, shake,
-hold). Success = the object is lifted and still between the fingers. Paper B's demonstrations
-and GraspNet CNN are replaced by the analytic scorer here (the learned policy is another issue).
-Counts: 25 attempts per object as in the paper, and many more with Wilson 95% intervals.
+hold). Success = the object is lifted and still between the fingers. On the same attempts,
+paper B's GraspNet chooses too (``graspnet.enabled``): trained in the run from scratch on
+5 demonstrators x 20 demonstrated grasps per object, it scores crops of a top view centred at
+the perceived position (``jaxgrasp.experiments.grasp_learning``); ``lfd-graspnet`` compares it
+further. Counts: 25 attempts per object as in the paper, and many more with Wilson 95%
+intervals.
 """
 
 from __future__ import annotations
@@ -21,7 +24,15 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxgrasp.experiments import common
-from jaxgrasp.experiments.grasp_setup import GripperConfig, NoiseConfig, ScorerConfig, film_trial
+from jaxgrasp.experiments import grasp_learning as L
+from jaxgrasp.experiments.grasp_learning import GraspNetConfig
+from jaxgrasp.experiments.grasp_setup import (
+    GripperConfig,
+    NoiseConfig,
+    ScorerConfig,
+    film_trial,
+    scorer_grasps,
+)
 from jaxgrasp.stats import wilson_interval
 
 
@@ -70,6 +81,7 @@ class Config:
     perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
     scorer: ScorerConfig = dataclasses.field(default_factory=ScorerConfig)
     gripper: GripperConfig = dataclasses.field(default_factory=GripperConfig)
+    graspnet: GraspNetConfig = dataclasses.field(default_factory=GraspNetConfig)
     friction: float = 0.8  # object and table
     chunk: int = 25  # environments per MJX rollout (one compiled shape; GPU: thousands)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
@@ -99,13 +111,31 @@ class Plan(NamedTuple):
     score: np.ndarray
 
 
-def attempt_batch(cfg: Config, obj, trials, rng: np.random.Generator, n: int, eyes=None,
-                  name: str = "") -> tuple[np.ndarray, Plan]:  # fmt: skip
+def attempt_batch(
+    cfg: Config,
+    obj,
+    trials,
+    rng: np.random.Generator,
+    n: int,
+    eyes=None,
+    name: str = "",
+    net=None,
+) -> tuple[np.ndarray, Plan, np.ndarray | None]:
     """n attempts on one object: random poses, perceived silhouettes, scorer, MJX trials.
-    Returns (success (n,), the ``Plan``); ``eyes`` and ``name`` as ``plan_grasps``."""
+    Returns (success (n,), the ``Plan``, GraspNet's success (n,) on the same attempts or
+    None); ``eyes`` and ``name`` as ``plan_grasps``; ``net``: (the trained GraspNet, the
+    ``GraspViews``, the object's index in them) or None."""
     plan = plan_grasps(cfg, obj, rng, n, eyes, name)
     out = trials.run(plan.pose, plan.grasp)
-    return np.asarray(out["success"]) & plan.found, plan
+    success = np.asarray(out["success"]) & plan.found
+    if net is None:
+        return success, plan, None
+    saved, views, k = net
+    located = np.all(np.isfinite(plan.seen), axis=1)
+    seen = np.where(located[:, None], plan.seen, plan.pose)  # a missed target fails below
+    im = views.views(k, plan.pose, seen[:, :2], rng)
+    grasp = L.choose_grasps(cfg.graspnet.view, saved, im, seen, L.opening(cfg.gripper))
+    return success, plan, np.asarray(trials.run(plan.pose, grasp)["success"]) & located
 
 
 def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int, eyes=None,
@@ -114,10 +144,6 @@ def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int, eyes=None,
     ``Plan``). ``eyes``: a ``table_perception.TablePerception`` that locates object ``name``
     (perception.mode "learned"; a target it misses gets no grasp); None: the true pose plus
     the configured noise."""
-    import jax.numpy as jnp
-
-    import jaxgrasp as jg
-
     h = cfg.workspace_half_extent_m
     pose = np.c_[rng.uniform(-h, h, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
     if eyes is None:
@@ -127,27 +153,41 @@ def plan_grasps(cfg: Config, obj, rng: np.random.Generator, n: int, eyes=None,
     else:
         seen, located, _ = eyes.locate(name, pose, rng)
         seen = np.where(located[:, None], seen, pose)  # a missed target: planned, then failed
-    fp = obj.footprint()
-    c, s = np.cos(seen[:, 2]), np.sin(seen[:, 2])
-    R = np.stack([np.c_[c, -s], np.c_[s, c]], axis=1)  # (n, 2, 2)
-    silhouettes = np.einsum("nij,mj->nmi", R, fp) + seen[:, None, :2]
-    g = jg.grasp.antipodal_grasps(
-        jnp.asarray(silhouettes, jnp.float32),
-        mu=cfg.scorer.mu,
-        gripper_width=cfg.gripper.max_opening - 0.01,  # leave 5 mm of clearance per side
-        pad_length=cfg.scorer.pad_length,
-        top_k=1,
-        n_samples=cfg.scorer.n_samples,
-    )
-    found = np.asarray(g.valid[:, 0]) & located
-    centre = np.asarray(g.center[:, 0])
-    angle = np.asarray(g.angle[:, 0])
-    width = np.asarray(g.width[:, 0])
-    # jaws close along the grasp line: the gripper's y axis is the line's direction
-    grasp = np.c_[centre, angle - 0.5 * np.pi, width]
+    grasp, found, score = scorer_grasps(obj, seen, cfg.scorer, cfg.gripper)
+    found &= located
     grasp[~found] = [0.0, 0.0, 0.0, 0.0]  # no grasp: the attempt is a failure, run it anyway
     seen = np.where(located[:, None], seen, np.nan)
-    return Plan(pose, seen, grasp, found, np.asarray(g.score[:, 0]))
+    return Plan(pose, seen, grasp, found, score)
+
+
+def _tally(success: np.ndarray) -> dict:
+    lo, hi = wilson_interval(int(success.sum()), len(success))
+    return {"successes": int(success.sum()), "attempts": len(success),
+            "rate": float(success.mean()), "ci95": [lo, hi]}  # fmt: skip
+
+
+def _success_rows(o: LfdObject, n: int, t: dict, who: str) -> list[dict]:
+    rows = [common.row(f"{o.name}: grasp success{who}, {n} attempts", "fraction",
+                       o.paper_success, t["rate"])]  # fmt: skip
+    if n > 25:
+        for side, v in zip(("low", "high"), t["ci95"], strict=True):
+            rows.append(common.row(f"{o.name}{who}: 95% CI {side} ({n} attempts)", "fraction",
+                                   None, v))  # fmt: skip
+    return rows
+
+
+def graspnet_for(cfg: Config, out: Path, progress: bool = True):
+    """(GraspNet trained on the demonstrations of cfg's objects, their ``GraspViews``), or
+    None when graspnet.enabled is off (``grasp_learning.demo_graspnet``)."""
+    if not cfg.graspnet.enabled:
+        return None
+    from jaxgrasp.sim import grasp_trials as G
+
+    objects = [G.TrialObject(o.shape, tuple(o.size), mass=o.mass) for o in cfg.objects]
+    names = [o.name for o in cfg.objects]
+    h = cfg.workspace_half_extent_m
+    return L.demo_graspnet(cfg.graspnet, objects, names, h, out, seed=cfg.seeds[0],
+                           progress=progress)  # fmt: skip
 
 
 def perception_errors(o: LfdObject, seen: np.ndarray, true: np.ndarray) -> dict:
@@ -208,29 +248,25 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     total = len(cfg.objects) * sum(-(-n // cfg.chunk) for n in cfg.attempts)
     bar = tqdm(total=total, desc="lfd-grasp trials (chunks)", disable=not progress)
     eyes = perception_for(cfg)
+    net = graspnet_for(cfg, out, progress)
     for k, o in enumerate(cfg.objects):
         obj = G.TrialObject(o.shape, tuple(o.size), mass=o.mass)
         trials = G.GraspTrials(obj, gripper=gripper, friction=cfg.friction)
         per_object[o.name] = {}
         for n in cfg.attempts:
             rng = np.random.default_rng([cfg.seeds[0], k, n])
-            succ, found, seen, true = [], [], [], []
+            succ, found, seen, true, learned = [], [], [], [], []
             for start in range(0, n, cfg.chunk):  # fixed-size chunks: one compiled rollout
-                s, plan = attempt_batch(cfg, obj, trials, rng, cfg.chunk, eyes, o.name)
+                s, plan, s_net = attempt_batch(cfg, obj, trials, rng, cfg.chunk, eyes, o.name,
+                                               None if net is None else (*net, k))  # fmt: skip
                 take = min(cfg.chunk, n - start)
                 for acc, v in ((succ, s), (found, plan.found), (seen, plan.seen),
-                               (true, plan.pose)):  # fmt: skip
-                    acc.append(v[:take])
+                               (true, plan.pose), (learned, s_net)):  # fmt: skip
+                    acc.append(None if v is None else v[:take])
                 bar.update(1)
             succ, found = np.concatenate(succ), np.concatenate(found)
-            lo, hi = wilson_interval(int(succ.sum()), n)
-            per_object[o.name][n] = {
-                "successes": int(succ.sum()),
-                "attempts": n,
-                "rate": float(succ.mean()),
-                "ci95": [lo, hi],
-                "no_grasp_found": int((~found).sum()),
-            }
+            per_object[o.name][n] = _tally(succ)
+            per_object[o.name][n]["no_grasp_found"] = int((~found).sum())
             if eyes is not None:
                 pe = perception_errors(o, np.concatenate(seen), np.concatenate(true))
                 per_object[o.name][n]["perception"] = pe
@@ -240,21 +276,10 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
                     median_mm = pe["position_error_mm"]["median"]
                     rows.append(common.row(f"{o.name}: position error, median ({n} attempts)",
                                            "mm", None, median_mm))  # fmt: skip
-            rows.append(
-                common.row(
-                    f"{o.name}: grasp success, {n} attempts",
-                    "fraction",
-                    o.paper_success,
-                    succ.mean(),
-                )
-            )
-            if n > 25:
-                rows.append(
-                    common.row(f"{o.name}: 95% CI low ({n} attempts)", "fraction", None, lo)
-                )
-                rows.append(
-                    common.row(f"{o.name}: 95% CI high ({n} attempts)", "fraction", None, hi)
-                )
+            rows += _success_rows(o, n, per_object[o.name][n], "")
+            if net is not None:
+                per_object[o.name][n]["graspnet"] = _tally(np.concatenate(learned))
+                rows += _success_rows(o, n, per_object[o.name][n]["graspnet"], ", GraspNet")
     bar.close()
     if eyes is None:
         seen_how = f"noise {1e3 * cfg.noise.position_m:.1f} mm, {cfg.noise.yaw_deg} deg"
@@ -269,9 +294,16 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         "simulated: MJX trials of a free-floating parallel-jaw gripper (max opening "
         f"{cfg.gripper.max_opening} m), objects at random x, y in +-{cfg.workspace_half_extent_m}"
         " m and random yaw, grasps by jg.grasp.antipodal_grasps on the silhouette at the "
-        f"perceived pose ({seen_how}), friction {cfg.friction}; no learned policy (paper B's "
-        "GraspNet is not used)"
+        f"perceived pose ({seen_how}), friction {cfg.friction}"
     )
+    if net is not None:
+        net[1].close()
+        setting += (
+            "; beside them on the same attempts, paper B's GraspNet trained here from scratch on "
+            f"5 demonstrators x {cfg.graspnet.demos.per_demonstrator} demonstrated grasps per "
+            f"object (top views {1e3 * cfg.graspnet.view.metres_per_px:g} mm / px centred at the "
+            "perceived position; the best of its candidate crops, the gripper opened fully)"
+        )
     result = common.results_document(
         "lfd-grasp",
         cfg,
@@ -296,17 +328,21 @@ def _figure(out: Path, cfg: Config, per_object: dict) -> str:
 
     n = max(cfg.attempts)
     names = list(per_object)
-    rate = [per_object[k][n]["rate"] for k in names]
-    lo = [per_object[k][n]["rate"] - per_object[k][n]["ci95"][0] for k in names]
-    hi = [per_object[k][n]["ci95"][1] - per_object[k][n]["rate"] for k in names]
-    fig, ax = plt.subplots(figsize=(6, 4))
+    bars = {f"analytic scorer ({n} attempts, 95% CI)": [per_object[k][n] for k in names]}
+    if all("graspnet" in per_object[k][n] for k in names):
+        bars[f"GraspNet ({n} attempts, 95% CI)"] = [per_object[k][n]["graspnet"] for k in names]
+    fig, ax = plt.subplots(figsize=(7, 4))
     x = np.arange(len(names))
-    ax.bar(x - 0.2, rate, 0.4, yerr=[lo, hi], capsize=4, label=f"ours ({n} attempts, 95% CI)")
+    w = 0.8 / (len(bars) + 1)
+    for i, (label, t) in enumerate(bars.items()):
+        rate = np.array([v["rate"] for v in t])
+        err = np.array([[v["rate"] - v["ci95"][0], v["ci95"][1] - v["rate"]] for v in t]).T
+        ax.bar(x + (i - len(bars) / 2) * w, rate, w, yerr=err, capsize=3, label=label)
     paper = [o.paper_success if o.paper_success is not None else np.nan for o in cfg.objects]
-    ax.bar(x + 0.2, paper, 0.4, label="paper B (25 attempts, real robot)")
+    ax.bar(x + len(bars) / 2 * w, paper, w, label="paper B (25 attempts, real robot)")
     ax.set_xticks(x, names)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("grasp success")
-    ax.legend(loc="lower right")
+    ax.legend(loc="lower right", fontsize=8)
     ax.grid(True, axis="y", alpha=0.3)
     return common.save_png(fig, out, "grasp_success.png")

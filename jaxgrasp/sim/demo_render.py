@@ -268,20 +268,12 @@ class DemoRenderer:
             c, s = np.cos(script.hand_yaw[t]), np.sin(script.hand_yaw[t])
             lx, ly, lz = self._palm_sticker_local * self._scale
             p = script.tcp_m[t] + np.array([c * lx - s * ly, s * lx + c * ly, lz])
-            uv = self._project(p)
+            uv = self.camera.pixel(p)
             if np.all((uv >= 0) & (uv <= self.render_px - 1)):
                 hand_px[t] = (uv + 0.5) * k_px - 0.5
         labels = np.where(np.isnan(hand_px[:, 0]), ds.IDLE, script.labels).astype(np.int8)
         video = DemoVideo(frames, labels, hand_px, tracks, script, self.camera)
         return (video, full) if full_frames else video
-
-    def _project(self, p_table: np.ndarray) -> np.ndarray:
-        """(3,) table point -> (2,) pixel of the rendered frame (camera straight down)."""
-        cam = self.camera
-        depth = cam.position_m[2] - p_table[2]
-        u = cam.pinhole.cx + cam.pinhole.fx * (p_table[0] - cam.position_m[0]) / depth
-        v = cam.pinhole.cy - cam.pinhole.fy * (p_table[1] - cam.position_m[1]) / depth
-        return np.array([u, v])
 
     def close(self) -> None:
         self._renderer.close()

@@ -251,12 +251,13 @@ def script_demo(
     fps: float = 20.0,
     workspace_m=(-0.2, 0.2, -0.06, 0.22),
     rest_y_m: float = -0.36,
+    target: int | None = None,
 ) -> DemoScript:
     """One demonstration by DEMONSTRATORS[demonstrator]: a random layout of ``objects`` on the
     table, one of them carried to a free spot and turned by up to 40 deg; each move MoveJ or
     MoveL at random. workspace_m: (x_lo, x_hi, y_lo, y_hi) [m] of the objects and the place
     spot (the far part of the table: every move stays long enough in view); rest_y_m: where
-    the hand waits out of view."""
+    the hand waits out of view; target: the index of the object carried (None: drawn)."""
     if not 0 <= demonstrator < len(DEMONSTRATORS):
         raise ValueError(f"demonstrator must be in [0, {len(DEMONSTRATORS)}), got {demonstrator}")
     if not fps > 0:
@@ -264,7 +265,10 @@ def script_demo(
     d = DEMONSTRATORS[demonstrator]
     prof = _PROFILES[d.profile]
     layout, free = _layout(rng, objects, workspace_m)
-    target = int(rng.integers(len(objects)))
+    drawn = int(rng.integers(len(objects)))
+    if target is not None and not 0 <= target < len(objects):
+        raise ValueError(f"target must be in [0, {len(objects)}), got {target}")
+    target = drawn if target is None else int(target)
     obj = objects[target]
     moves = rng.choice([MOVEJ, MOVEL], 3)
     yaw_pick, width = obj.grasp_yaw_and_width(layout[target, 2], rng.normal(0, 0.2))
@@ -376,3 +380,41 @@ def script_demo(
         demonstrator,
         float(fps),
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoGrasps:
+    """Grasps a demonstrator showed, as paper B records them for GraspNet (the stickers on
+    the hand and the object, seen from above at the moment the fingers close): the object's
+    pose (n, 3) (x, y [m], yaw [rad]); the hand's grasp point (n, 2) [m] and closing direction
+    (n,) [rad], all in the table frame."""
+
+    object_pose: np.ndarray
+    centre: np.ndarray
+    closing_yaw: np.ndarray
+
+
+def demonstrated_grasps(
+    rng: np.random.Generator,
+    demonstrator: int,
+    obj: DemoObject,
+    n: int,
+    *,
+    half_extent_m: float = 0.1,
+    centre_sd_m: float = 0.003,
+    yaw_sd_deg: float = 4.0,
+) -> DemoGrasps:
+    """n grasps of ``obj`` by DEMONSTRATORS[demonstrator] at random poses within
+    +-``half_extent_m``: the hand closes across the object's narrow side with the smaller wrist
+    turn (``DemoObject.grasp_yaw_and_width``, as in the demonstration videos), placed about the
+    object's centre with a person's scatter (``centre_sd_m`` x the hand's size, ``yaw_sd_deg``)."""
+    if not 0 <= demonstrator < len(DEMONSTRATORS):
+        raise ValueError(f"demonstrator must be in [0, {len(DEMONSTRATORS)}), got {demonstrator}")
+    if int(n) < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    d = DEMONSTRATORS[demonstrator]
+    pose = np.c_[rng.uniform(-half_extent_m, half_extent_m, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
+    yaw = np.array([obj.grasp_yaw_and_width(p[2], rng.normal(0, 0.2))[0] for p in pose])
+    yaw = yaw + rng.normal(0, np.radians(yaw_sd_deg), n)
+    centre = pose[:, :2] + rng.normal(0, centre_sd_m * d.hand_scale, (n, 2))
+    return DemoGrasps(pose, centre, yaw)

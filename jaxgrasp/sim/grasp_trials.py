@@ -106,6 +106,21 @@ class Gripper:
     friction: float = 1.0
 
 
+def object_geom(obj: TrialObject, mesh_name: str = "obj_mesh") -> tuple[str, str]:
+    """The MJCF of ``obj``'s shape: (an ``<asset>`` element, empty for a box or a sphere; the
+    geom's type / size / mesh attributes). A cylinder is a 12-sided convex mesh (MJX collides
+    meshes, not cylinders, with boxes), a prism its polygon extruded; renders that use this
+    show the shape the trials collide."""
+    if obj.shape in ("box", "sphere"):
+        return "", f'type="{obj.shape}" size="{nums(obj.size)}"'
+    ring = _ring(obj.size[0], 12) if obj.shape == "cylinder" else obj.polygon()
+    sides = len(ring)
+    hh = obj.size[1]
+    verts = np.concatenate([np.c_[ring, -hh * np.ones(sides)], np.c_[ring, hh * np.ones(sides)]])
+    asset = f'<asset><mesh name="{mesh_name}" vertex="{nums(verts.ravel())}"/></asset>'
+    return asset, f'type="mesh" mesh="{mesh_name}"'
+
+
 def trial_mjcf(
     obj: TrialObject, *, gripper: Gripper = Gripper(), friction: float = 0.8, timestep=0.004
 ) -> str:
@@ -115,21 +130,7 @@ def trial_mjcf(
     open_y = 0.5 * g.max_opening + py  # pad centre at full opening
     stroke = 0.5 * g.max_opening  # finger travel [m]
     f_max = stroke + 0.02  # finger target beyond the stroke: squeezing
-    if obj.shape == "box":
-        geom = f'type="box" size="{nums(obj.size)}"'
-        asset = ""
-    elif obj.shape == "sphere":
-        geom = f'type="sphere" size="{nums(obj.size)}"'
-        asset = ""
-    else:
-        ring = _ring(obj.size[0], 12) if obj.shape == "cylinder" else obj.polygon()
-        sides = len(ring)
-        hh = obj.size[1]
-        verts = np.concatenate(
-            [np.c_[ring, -hh * np.ones(sides)], np.c_[ring, hh * np.ones(sides)]]
-        )
-        asset = f'<asset><mesh name="obj_mesh" vertex="{nums(verts.ravel())}"/></asset>'
-        geom = 'type="mesh" mesh="obj_mesh"'
+    asset, geom = object_geom(obj)
     return f"""<mujoco model="grasp_trial">
   <option timestep="{timestep!r}" iterations="6" ls_iterations="8" cone="elliptic">
     <flag eulerdamp="disable"/>

@@ -164,6 +164,17 @@ class TopCamera:
         y = self.position_m[1] + s * x_cam + c * y_cam
         return np.stack([x, y, self.position_m[2] - depth], axis=-1)
 
+    def pixel(self, p_m) -> np.ndarray:
+        """The inverse of ``table_point``: (..., 3) points [m] -> (..., 2) pixels (u, v)."""
+        p = np.asarray(p_m, np.float64)
+        d = p[..., :2] - self.position_m[:2]
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        x_cam, y_cam = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+        depth = self.position_m[2] - p[..., 2]
+        u = self.pinhole.cx + self.pinhole.fx * x_cam / depth
+        v = self.pinhole.cy - self.pinhole.fy * y_cam / depth
+        return np.stack([u, v], axis=-1)
+
 
 class TableView(NamedTuple):
     """One rendered image: rgb (H, W, 3) uint8, its annotation dicts (COCO, with masks) and
