@@ -1,16 +1,18 @@
 """Paper B's robot programs run on the FANUC M-10iA: every instruction planned in joint space
 and checked before anything moves, then the pick and place executed in MJX.
 
-Planning (``plan``): each instruction's end pose is solved by ``jg.ik`` (the tool pointing
-down, the grasp's yaw about the vertical);
+Planning (``plan``, or ``plan_batch`` for many programs at once: each instruction one batched
+``jg.ik`` call for all of them): each instruction's end pose is solved by ``jg.ik`` (the tool
+pointing down, the grasp's yaw about the vertical);
 
 * ``MoveJ``: joint interpolation between the two IK solutions (each joint's share of the way
   follows one smooth profile, so all joints arrive together: paper B's MoveJ);
 * ``MoveL``: the TCP on the Cartesian straight line (and the yaw turning evenly), IK at
-  waypoints along it, all seeded from the line's start so that the solutions stay on its
-  branch; the line is refused if a waypoint fails, leaves the joint limits, jumps between
-  branches (a joint step above ``max_joint_step_rad``) or leaves the line by more than
-  ``line_tolerance_m``;
+  ``Cell.waypoints`` waypoints along it, one start each: the line's end solved from the line's
+  start, every waypoint from the joint-space line between the two, so that the solutions stay
+  on the start's branch (as a continuation would, in one batched call); the line is refused if
+  a waypoint fails, leaves the joint limits, jumps between branches (a joint step above
+  ``max_joint_step_rad``) or leaves the line by more than ``line_tolerance_m``;
 * ``pick`` / ``place``: MoveL down by the approach height, close / open, MoveL up.
 
 A program with a pose the arm cannot reach raises ``UnreachableError`` (a ProgramError, a
@@ -57,7 +59,8 @@ class Cell:
     """The FANUC cell: the TCP 0.15 m beyond the flange (the gripper's pads), the user frame in
     the base frame, the home pose (q_home: joints [rad], TCP near user (0, 0.5, 0.4) m, out of the
     camera's view), speeds (MoveL [m/s], MoveJ [rad/s] of the joint that moves most), the MoveL
-    waypoints per line and checks, the gripper's close / open time [s]."""
+    waypoints per line, the stages of its continuation and its checks, the gripper's close /
+    open time [s]."""
 
     T_base_user: tuple = tuple(map(tuple, _user_frame()))
     tool_m: float = 0.15
@@ -65,6 +68,7 @@ class Cell:
     linear_speed_m_s: float = 0.25
     joint_speed_rad_s: float = 1.0
     waypoints: int = 32
+    stages: int = 4
     line_tolerance_m: float = 0.001
     max_joint_step_rad: float = 0.1
     grip_s: float = 0.4
@@ -146,9 +150,9 @@ class _Planner:
 
     def solve(self, T_user, q_seed, what: str, active, *, branch: bool = False) -> np.ndarray:
         """IK of (B, K, 4, 4) user-frame poses seeded at q_seed (B, n) or (B, K, n); failures
-        count for the ``active`` (B,) programs (the others take another path). ``branch``: keep
-        the seed's branch (one start, the seed's; otherwise random starts are tried as well and
-        the best solution is taken, which may lie on another branch)."""
+        count for the ``active`` (B,) programs (the others take another path). Each pose is
+        solved from its seed alone (the seed's branch); ``branch`` off, a pose that fails so is
+        solved again from random starts as well, taking the solution nearest the seed."""
         import jaxgrasp as jg
 
         self.key, sub = jax.random.split(self.key)
@@ -158,9 +162,14 @@ class _Planner:
             T_user = np.concatenate([T_user, np.repeat(T_user[:, -1:], W - K, 1)], 1)
             seed = np.concatenate([seed, np.repeat(seed[:, -1:], W - K, 1)], 1)
         T = self.T_base_user @ T_user
-        r = jg.ik(self.chain, jnp.asarray(T), key=sub, q_init=jnp.asarray(seed),
-                  num_seeds=1 if branch else None)  # fmt: skip
-        ok = np.asarray(r.success)[:, :K]
+        r = jg.ik(self.chain, jnp.asarray(T), key=sub, q_init=jnp.asarray(seed), num_seeds=1)
+        q_found, ok = np.asarray(r.q, np.float64), np.asarray(r.success)
+        if not branch and not ok.all():  # random starts too, the solution nearest the seed
+            wide = jg.ik(self.chain, jnp.asarray(T), key=sub, q_init=jnp.asarray(seed),
+                         q_rest=jnp.asarray(seed))  # fmt: skip
+            q_found = np.where(ok[..., None], q_found, np.asarray(wide.q, np.float64))
+            ok = ok | np.asarray(wide.success)
+        ok = ok[:, :K]
         for b in np.flatnonzero(~ok.all(1)):
             p = T_user[b, int(np.argmin(ok[b])), :3, 3]
             why = (
@@ -173,7 +182,7 @@ class _Planner:
             )
             self._fail(b, f"{what}: the pose at user ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m "
                           f"{why}", active)  # fmt: skip
-        return self._nearest_turn(np.asarray(r.q, np.float64)[:, :K], seed[:, :K])
+        return self._nearest_turn(q_found[:, :K], seed[:, :K])
 
     def _nearest_turn(self, q, seed) -> np.ndarray:
         """Each joint of q (B, K, n) moved by whole turns to lie nearest its seed (B, K, n)
@@ -204,11 +213,17 @@ class _Planner:
         s = _profile(np.linspace(0, 1, K))
         line = p_a[:, None] + s[None, :, None] * (p_b - p_a)[:, None]
         T_line = tcp_down(line, yaw_a[:, None] + s * (yaw_b - yaw_a)[:, None])
-        # the line's end on the start's branch, then every waypoint seeded on the joint-space
-        # line between the two: the solutions follow one branch, as a continuation would
-        q_b = self.solve(T_line[:, -1:], q_a, what, active, branch=True)[:, 0]
-        q = self.solve(T_line, q_a[:, None] + s[None, :, None] * (q_b - q_a)[:, None], what,
-                       active, branch=True)  # fmt: skip
+        # a continuation in stages: a few points along the line, each solved from the one
+        # before on its branch, then every waypoint seeded between the stages' solutions
+        at = np.linspace(0, K - 1, c.stages + 1).round().astype(int)
+        q_at = [q_a]
+        for k in at[1:]:
+            q_at.append(self.solve(T_line[:, k : k + 1], q_at[-1], what, active, branch=True)[:, 0])
+        q_at = np.stack(q_at, 1)  # (B, stages + 1, n)
+        seed = np.stack([np.stack([np.interp(s, s[at], q_at[b, :, j])
+                                   for j in range(q_at.shape[2])], -1)
+                         for b in range(self.B)])  # fmt: skip
+        q = self.solve(T_line, seed, what, active, branch=True)
         tcp = self.fk_user(q)
         step = np.max(np.abs(np.diff(np.concatenate([q_a[:, None], q], 1), axis=1)), axis=(1, 2))
         out = []
@@ -305,7 +320,12 @@ def plan_batch(programs, grasp_yaws_rad, cell: Cell = Cell(), *, seed: int = 0) 
     go(3, down_place, True, "step 4 (place: down)", "MoveL")
     extend(P.dwell(q, False, (3, "place")))
     go(3, up_place, False, "step 4 (place: up)", "MoveL")
-    go(4, P.fk_user(q_home), False, "step 5 (move home)", q_to=q_home)
+    # a MoveL home keeps the jaws' yaw (of the two equivalent ones, the nearer the home's):
+    # the pose's position is what home means, and a half turn of the wrist on the way is none
+    T_now, T_home = P.fk_user(q), P.fk_user(q_home)
+    yaw_now = np.arctan2(T_now[:, 1, 0], T_now[:, 0, 0])
+    yaw_home_b = yaw_now + _wrap(2 * (yaw_home - yaw_now)) / 2
+    go(4, tcp_down(T_home[:, :3, 3], yaw_home_b), False, "step 5 (move home)", q_to=q_home)
     out = []
     for b in range(B):
         if P.failed[b] is not None:
