@@ -18,6 +18,8 @@ graspnet:
   view: {side_px: 128, metres_per_px: 0.002, crop_px: 64, ggcnn_px: 96, candidate_grid: 3, candidate_spacing_m: 0.008}
   demos: {per_demonstrator: 20, negatives: 2, negative_offset_m: [0.016, 0.03]}
   train: {steps: 2000, batch_size: 64, learning_rate: 0.002, angle_weight: 1.0, group: klein, checkpoint_every: 500}
+# GraspNet's yaw turned square to a box's faces (its outline's yaw in the first frame)
+square_grasp: true
 calibration_noise_px: 0.2
 approach_m: 0.1
 tolerance_mm: 10.0

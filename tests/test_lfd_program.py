@@ -67,6 +67,12 @@ def test_grasp_offset_and_alignment_go_to_the_place():
     # a box at yaw 0.1 gripped at yaw 0 turns to the pads: the gripper turns 0.1 further
     aligned = lfd_cell.with_grasp(prog, (0.1, 0.0, 0.0), 0.1, np.pi)
     np.testing.assert_allclose(aligned.place.turn_rad, np.pi / 2 + 0.1)
+    # gripped 60 deg off its faces, a square turns back 30 deg to the nearer pair; a rectangle
+    # 60 deg to the only pair that fits (its long sides on the pads)
+    square = lfd_cell.with_grasp(prog, (0.1, 0.0, 0.0), np.radians(60), np.pi / 2)
+    np.testing.assert_allclose(square.place.turn_rad, np.pi / 2 - np.radians(30))
+    rect = lfd_cell.with_grasp(prog, (0.1, 0.0, 0.0), np.radians(60), np.pi)
+    np.testing.assert_allclose(rect.place.turn_rad, np.pi / 2 + np.radians(60))
     assert lfd_cell.with_grasp(prog, (0.1, 0.0, 0.0), 0.1, None).place.turn_rad == np.pi / 2
 
 

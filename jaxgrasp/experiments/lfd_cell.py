@@ -90,14 +90,16 @@ def with_grasp(program, grasp, start_yaw: float, period: float | None):
     the jaws closing along the gripper's y axis): the pick at the grasp point, the place and the
     turn corrected for what closing the jaws does to the object. The jaws centre the object
     between them (its offset across the jaws vanishes, along them it stays) and a box turns until
-    its faces lie flat on the pads (its yaw moves to the gripper's modulo pi / 2), so the gripper
-    turns by the demonstrated turn plus that alignment, and its TCP goes where the object's
-    centre, so offset and turned, lands on the demonstrated place position.
-    ``start_yaw``: the object's yaw before the pick; ``period``: its symmetry (None: a disc)."""
+    a pair of its faces lies flat on the pads: a square's yaw moves to the gripper's modulo
+    pi / 2, a rectangle's modulo pi (only its narrow side fits between paper B's jaws), so the
+    gripper turns by the demonstrated turn plus that alignment, and its TCP goes where the
+    object's centre, so offset and turned, lands on the demonstrated place position.
+    ``start_yaw``: the object's yaw before the pick; ``period``: its symmetry (``symmetry_rad``:
+    pi / 2 a square, pi a rectangle, None a disc)."""
     g_xy, g_yaw = np.asarray(grasp[:2], np.float64), float(grasp[2])
     along = np.array([np.cos(g_yaw), np.sin(g_yaw)])  # the pads' direction
     offset = float((np.asarray(program.pick.position_m[:2]) - g_xy) @ along) * along
-    align = 0.0 if period is None else float(P.wrap_turn(start_yaw - g_yaw, np.pi / 2))
+    align = 0.0 if period is None else float(P.wrap_turn(start_yaw - g_yaw, period))
     turn = program.place.turn_rad + align
     c, s = np.cos(turn), np.sin(turn)
     place = np.asarray(program.place.position_m[:2]) - np.array(

@@ -18,6 +18,9 @@ Simulated setting. Demonstrations are those of ``lfd-actions`` (``demo_scripts``
    ``cv2.minAreaRect``, in the first and the last frame);
 4. the grasp: paper B's GraspNet (trained in the run on 5 demonstrators x 20 demonstrated
    grasps per object, as ``lfd-grasp``) on a top view centred at the program's pick position;
+   for a box, its yaw turned to the nearest one square to the box's faces as the first frame's
+   outline shows them (``square_grasp``; beyond the paper: the closing jaws would turn the box
+   so, and by a half-known amount);
 5. execution (``sim.program_exec``): every instruction planned on the FANUC by ``jg.ik`` and
    checked (reach, limits, MoveL lines within 1 mm) before moving, then the gripper follows the
    planned TCP in MJX with the object a free body (the arm's own dynamics are not simulated; the
@@ -73,6 +76,7 @@ class Config:
     tcn: TcnConfig = dataclasses.field(default_factory=TcnConfig)
     decode: str = "grammar"  # "grammar" or "vote"
     graspnet: GraspNetConfig = dataclasses.field(default_factory=GraspNetConfig)
+    square_grasp: bool = True  # GraspNet's yaw squared to a box's faces (its outline's yaw)
     calibration_noise_px: float = 0.2
     approach_m: float = 0.1
     tolerance_mm: float = 10.0
@@ -270,6 +274,11 @@ def run_chunk(cfg: Config, k: int, index: list[int], cell: dict) -> list[dict]:
         seen = np.array([[*p.pick.position_m[:2], 0.0] for _, p, _ in programs])
         im = views.views(k, np.asarray(starts), seen[:, :2], np.random.default_rng(index))
         grasps = L.choose_grasps(cfg.graspnet.view, saved, im, seen, L.opening(cfg.gripper))
+        if cfg.square_grasp and period is not None:
+            # GraspNet's yaw turned to the nearest one square to the box's faces, as the
+            # outline in the first frame shows them: the jaws would turn the box so anyway
+            yaw0s = np.array([y for _, _, y in programs])
+            grasps[:, 2] -= P.wrap_turn(grasps[:, 2] - yaw0s, period)
         progs = [with_grasp(p, g, yaw0, period)
                  for (_, p, yaw0), g in zip(programs, grasps, strict=True)]  # fmt: skip
         plans = X.plan_batch(progs, grasps[:, 2], cell["cell"], seed=int(index[0]))
