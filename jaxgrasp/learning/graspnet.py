@@ -106,8 +106,8 @@ class GGCNN(nn.Module):
     """GG-CNN's layout on RGB (input side a multiple of 12). Its transposed convolutions
     (k x k, stride s) are sub-pixel convolutions: a ceil(k / s)-wide convolution to s * s times
     the channels, then depth-to-space, which is the same map as a transposed convolution of
-    kernel s * ceil(k / s) (exactly GG-CNN's 9 x 9 / 3) and runs about 9x faster on XLA:CPU,
-    where a strided transposed convolution multiplies the inserted zeros too."""
+    kernel s * ceil(k / s) (exactly GG-CNN's 9 x 9 / 3) and runs faster on XLA:CPU, where a
+    strided transposed convolution multiplies the inserted zeros too."""
 
     filters: tuple = (32, 16, 8)
     kernels: tuple = (9, 5, 3)
@@ -276,6 +276,39 @@ def graspnet_loss(out: GraspNetOutput, quality, angles, angle_ok, angle_weight: 
     return bce + angle_weight * ang
 
 
+def _fit(model, s: GraspTrainSettings, data: tuple, batch_loss, *, side_px: int, seed: int,
+         checkpoint_dir, progress: bool, desc: str) -> tuple[dict, np.ndarray]:  # fmt: skip
+    """Adam on ``batch_loss(apply, data, key)`` (the minibatch drawn inside from ``key``;
+    ``apply(x)`` runs the network) for s.steps steps through ``steps.run_steps``."""
+    tx = _adam(s)
+    params = jax.jit(model.init)(
+        jax.random.key(seed), jnp.zeros((1, side_px, side_px, 3), jnp.uint8)
+    )["params"]
+
+    def step(state, *data_and_key):
+        *arrays, key = data_and_key
+
+        def loss_fn(p):
+            return batch_loss(lambda x: model.apply({"params": p}, x), arrays, key)
+
+        value, grads = jax.value_and_grad(loss_fn)(state["params"])
+        updates, opt = tx.update(grads, state["opt"], state["params"])
+        return {"params": optax.apply_updates(state["params"], updates), "opt": opt}, value
+
+    state, losses = step_loop.run_steps(
+        jax.jit(step, donate_argnums=0),
+        {"params": params, "opt": tx.init(params)},
+        tuple(jnp.asarray(v) for v in data),
+        steps=s.steps,
+        seed=seed,
+        checkpoint_dir=checkpoint_dir,
+        checkpoint_every=s.checkpoint_every,
+        progress=progress,
+        desc=desc,
+    )
+    return state["params"], losses
+
+
 def train_graspnet(
     model: GraspNet,
     s: GraspTrainSettings,
@@ -288,39 +321,19 @@ def train_graspnet(
     """Train ``model`` on ``samples`` (random minibatches, turns / mirrors of ``s.group`` with
     the angles turned alike, lighting jitter). Returns (params, the loss of each step)."""
     d = check_samples(samples)
-    S = d.crops.shape[1]
-    tx = _adam(s)
-    params = jax.jit(model.init)(jax.random.key(seed), jnp.zeros((1, S, S, 3), jnp.uint8))
-    params = params["params"]
 
-    def step(state, crops, quality, angles, ok, key):
+    def batch_loss(apply, arrays, key):
+        crops, quality, angles, ok = arrays
         k_ids, k_group, k_light = jax.random.split(key, 3)
         B = s.batch_size
         ids = jax.random.randint(k_ids, (B,), 0, crops.shape[0])
         k, flip = _group_draw(k_group, B, s.group)
         x = _lighting(k_light, _dihedral(crops[ids], k, flip))
         a = _turned_angle(angles[ids], k, flip)
+        return graspnet_loss(apply(x), quality[ids], a, ok[ids], s.angle_weight)
 
-        def loss_fn(p):
-            out = model.apply({"params": p}, x)
-            return graspnet_loss(out, quality[ids], a, ok[ids], s.angle_weight)
-
-        value, grads = jax.value_and_grad(loss_fn)(state["params"])
-        updates, opt = tx.update(grads, state["opt"], state["params"])
-        return {"params": optax.apply_updates(state["params"], updates), "opt": opt}, value
-
-    state, losses = step_loop.run_steps(
-        jax.jit(step, donate_argnums=0),
-        {"params": params, "opt": tx.init(params)},
-        tuple(jnp.asarray(v) for v in d),
-        steps=s.steps,
-        seed=seed,
-        checkpoint_dir=checkpoint_dir,
-        checkpoint_every=s.checkpoint_every,
-        progress=progress,
-        desc="GraspNet",
-    )
-    return state["params"], losses
+    return _fit(model, s, tuple(d), batch_loss, side_px=d.crops.shape[1], seed=seed,
+                checkpoint_dir=checkpoint_dir, progress=progress, desc="GraspNet")  # fmt: skip
 
 
 def _turned_maps(m: GraspMaps, k, flip) -> GraspMaps:
@@ -350,39 +363,18 @@ def train_ggcnn(
     rest = [np.asarray(v, np.float32) for v in maps[1:]]
     if any(v.shape != (N, S, S) for v in rest):
         raise ValueError(f"every target map must be ({N}, {S}, {S})")
-    tx = _adam(s)
-    params = jax.jit(model.init)(jax.random.key(seed), jnp.zeros((1, S, S, 3), jnp.uint8))
-    params = params["params"]
 
-    def step(state, *arrays_and_key):
-        *arrays, key = arrays_and_key
+    def batch_loss(apply, arrays, key):
         k_ids, k_group, k_light = jax.random.split(key, 3)
         B = s.batch_size
         ids = jax.random.randint(k_ids, (B,), 0, arrays[0].shape[0])
         k, flip = _group_draw(k_group, B, s.group)
         t = _turned_maps(GraspMaps(*(v[ids] for v in arrays)), k, flip)
-        x = _lighting(k_light, t.images)
+        out = apply(_lighting(k_light, t.images))
+        return sum(jnp.mean((o - y) ** 2) for o, y in zip(out, t[1:], strict=True))
 
-        def loss_fn(p):
-            out = model.apply({"params": p}, x)
-            return sum(jnp.mean((o - y) ** 2) for o, y in zip(out, t[1:], strict=True))
-
-        value, grads = jax.value_and_grad(loss_fn)(state["params"])
-        updates, opt = tx.update(grads, state["opt"], state["params"])
-        return {"params": optax.apply_updates(state["params"], updates), "opt": opt}, value
-
-    state, losses = step_loop.run_steps(
-        jax.jit(step, donate_argnums=0),
-        {"params": params, "opt": tx.init(params)},
-        (jnp.asarray(images), *(jnp.asarray(v) for v in rest)),
-        steps=s.steps,
-        seed=seed,
-        checkpoint_dir=checkpoint_dir,
-        checkpoint_every=s.checkpoint_every,
-        progress=progress,
-        desc="GG-CNN",
-    )
-    return state["params"], losses
+    return _fit(model, s, (images, *rest), batch_loss, side_px=S, seed=seed,
+                checkpoint_dir=checkpoint_dir, progress=progress, desc="GG-CNN")  # fmt: skip
 
 
 # ------------------------------------------------------------------------------- inference
