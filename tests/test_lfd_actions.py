@@ -335,6 +335,12 @@ def test_a_tiny_lfd_actions_run_and_its_rerun(tmp_path):
     rows = {r["metric"]: r["ours"] for r in result["rows"]}
     assert 0.0 <= rows["overall frame accuracy, LSTM + 15-frame vote"] <= 1.0
     assert np.asarray(result["confusion"]["lstm_vote"]).sum() > 100
+    assert 0.0 <= rows[f"overall frame accuracy, {X.BEST_NAME} (target >= 0.97)"] <= 1.0
+    assert (
+        np.asarray(result["confusion"][X.BEST]).sum()
+        == np.asarray(result["confusion"]["lstm_vote"]).sum()
+    )
+    assert 0 < result["bend_threshold"]["4"] < 0.5
     for fig in result["figures"]:
         assert (tmp_path / fig).exists()
     # a second run reads the rendered demonstrations and the finished fold back

@@ -14,6 +14,12 @@ windows, and each window's label is voted onto its frames (paper B's sliding win
 per frame on the held-out demonstrations: the CNN alone, each sequence model without the vote
 (each frame takes the window centred on it) and with it; Table 5.5's confusion matrix is the
 LSTM's with the vote, pooled over the folds.
+
+Beyond paper B (``BEST``): a bidirectional recurrent network labels each held-out video whole
+from the two stickers' tracks (``learning.video_labeller``), the task grammar decodes its
+probabilities (``learning.grammar``), and each decoded move takes MoveJ or MoveL from the bend
+of the hand's tracked path (``learning.path_bend``, the threshold fit on the training people's
+moves).
 """
 
 from __future__ import annotations
@@ -63,6 +69,19 @@ class TcnConfig(StepsConfig):
 
 
 @dataclasses.dataclass(frozen=True)
+class VideoConfig(StepsConfig):
+    """The whole-video labeller (beyond paper B): bidirectional recurrent layers ("gru" or
+    "lstm" cells) and their width; ``batch_size`` counts videos; ``warp``: training videos
+    replayed up to 1 + warp times faster or slower."""
+
+    hidden: int = 64
+    layers: int = 2
+    dropout: float = 0.2
+    cell: str = "gru"
+    warp: float = 0.2
+
+
+@dataclasses.dataclass(frozen=True)
 class Config:
     experiment: str
     demos_per_demonstrator: int = 24
@@ -74,6 +93,7 @@ class Config:
     cnn: CnnConfig = dataclasses.field(default_factory=CnnConfig)
     lstm: LstmConfig = dataclasses.field(default_factory=LstmConfig)
     tcn: TcnConfig = dataclasses.field(default_factory=TcnConfig)
+    video: VideoConfig = dataclasses.field(default_factory=VideoConfig)
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
     quick: list[str] = dataclasses.field(default_factory=list)
 
@@ -97,7 +117,24 @@ class Config:
             raise ValueError("need window >= 1 and 16 <= side_px <= render_px")
 
 
-METHODS = ("cnn", "lstm", "lstm_vote", "lstm_grammar", "tcn", "tcn_vote", "tcn_grammar")
+METHODS = (
+    "cnn",
+    "lstm",
+    "lstm_vote",
+    "lstm_grammar",
+    "tcn",
+    "tcn_vote",
+    "tcn_grammar",
+    "video",
+    "video_grammar",
+    "video_bend",
+)
+# track_features' columns that are horizontal image coordinates (the hand's u, the object's u,
+# their difference): the ones a left-right mirror image negates
+TRACK_U_COLUMNS = [0, 3, 6]
+BEST = "video_bend"  # the whole-video labeller, grammar decoding, move kinds from the path
+BEST_NAME = "whole-video bidirectional RNN + grammar + path bend"
+TRAINED = ("cnn", "lstm", "tcn", "video")  # the networks each fold trains
 
 
 def grammar_slots() -> tuple:
@@ -149,7 +186,8 @@ def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True
     {"truth": (n,), method: (n,) predicted labels, "demo": (n,) demonstration index,
     "seconds": {...}} (n: the held-out frames)."""
     from jaxgrasp.learning import action_recognition as ar
-    from jaxgrasp.learning import grammar
+    from jaxgrasp.learning import grammar, path_bend, video_labeller
+    from jaxgrasp.sim.demo_scripts import MOVEJ
 
     per_frame = np.repeat(demos.demonstrator, np.diff(demos.start))
     train = per_frame != held_out
@@ -216,9 +254,47 @@ def run_fold(cfg: Config, demos, held_out: int, out: Path, progress: bool = True
             pred[f"{name}_vote"].append(ar.window_vote(win, n, cfg.window))
             soft = grammar.soft_vote(probs, n, cfg.window)
             pred[f"{name}_grammar"].append(grammar.decode(soft, grammar_slots()))
+    # beyond paper B: the whole video labelled at once from the stickers' tracks, decoded with
+    # the grammar, each move's kind from its tracked path's bend
+    t0 = time.perf_counter()
+    tracks = ar.track_features(demos.tracks, cfg.side_px)
+    mirror = np.ones(tracks.shape[1])
+    mirror[TRACK_U_COLUMNS] = -1.0
+    video, losses["video"] = video_labeller.train_video_labeller(
+        video_labeller.VideoLabeller(
+            cfg.video.hidden, cfg.video.layers, cfg.video.dropout, cell=cfg.video.cell
+        ),
+        _settings(cfg.video),
+        tracks[train],
+        demos.labels[train],
+        start_train,
+        mirror_sign=mirror,
+        warp=cfg.video.warp,
+        seed=cfg.seeds[0],
+        checkpoint_dir=ckpt / "video",
+        progress=progress,
+        desc=f"train video labeller (fold {held_out})",
+    )
+    hand_px = demos.tracks[:, :2]
+    moves = [
+        m
+        for d in train_demos
+        for m in path_bend.move_segments(demos.labels[demos.demo(d)], hand_px[demos.demo(d)])
+    ]
+    threshold = path_bend.fit_threshold([m[3] for m in moves], [m[0] == MOVEJ for m in moves])
+    for d in test_demos:
+        sl = demos.demo(d)
+        probs = video_labeller.video_probabilities(video, tracks[sl])
+        pred["video"].append(probs.argmax(1))
+        pred["video_grammar"].append(grammar.decode(probs, grammar_slots()))
+        pred["video_bend"].append(
+            path_bend.assign_move_kinds(pred["video_grammar"][-1], hand_px[sl], threshold)
+        )
+    seconds["video"] = time.perf_counter() - t0
     return {
         "truth": np.concatenate(truth),
         "demo": np.concatenate(demo_of),
+        "bend_threshold": threshold,
         **{k: np.concatenate(v) for k, v in pred.items()},
         "losses": losses,
         "seconds": seconds,
@@ -247,9 +323,9 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         if path.exists():
             with np.load(path, allow_pickle=False) as z:
                 if str(z["stamp"]) == _fold_stamp(cfg):
-                    folds[k] = {m: z[m] for m in ("truth", "demo", *METHODS)}
-                    seconds[k] = {m: float(z[f"sec_{m}"]) for m in ("cnn", "lstm", "tcn")}
-                    losses[k] = {m: z[f"loss_{m}"] for m in ("cnn", "lstm", "tcn")}
+                    folds[k] = {m: z[m] for m in ("truth", "demo", "bend_threshold", *METHODS)}
+                    seconds[k] = {m: float(z[f"sec_{m}"]) for m in TRAINED}
+                    losses[k] = {m: z[f"loss_{m}"] for m in TRAINED}
                     continue
         r = run_fold(cfg, demos, k, out, progress)
         folds[k], seconds[k], losses[k] = r, r["seconds"], r["losses"]
@@ -258,7 +334,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             np.savez(
                 tmp,
                 stamp=_fold_stamp(cfg),
-                **{m: r[m] for m in ("truth", "demo", *METHODS)},
+                **{m: r[m] for m in ("truth", "demo", "bend_threshold", *METHODS)},
                 **{f"sec_{m}": v for m, v in r["seconds"].items()},
                 **{f"loss_{m}": v for m, v in r["losses"].items()},
             )
@@ -271,6 +347,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     rows = _rows(confusion, segments, {k: folds[k] for k in cfg.folds}, PRIMITIVES)
     figures = [
         _figure_confusion(out, confusion["lstm_vote"], PRIMITIVES),
+        _figure_confusion(
+            out,
+            confusion[BEST],
+            PRIMITIVES,
+            "whole_video_confusion.png",
+            "held-out demonstrators, BiRNN + grammar + bend",
+        ),
         _figure_accuracy(out, confusion, {k: folds[k] for k in cfg.folds}, DEMONSTRATORS),
         _figure_timeline(out, folds[cfg.folds[-1]], PRIMITIVES),
         _figure_losses(out, losses),
@@ -282,7 +365,10 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         f"demonstrators, {n_frames} frames at {cfg.fps:g} fps, overhead camera rendered at "
         f"{cfg.render_px} px and seen at {cfg.side_px} x {cfg.side_px}); leave one "
         f"demonstrator out (folds {cfg.folds}); frame CNN, LSTM ({cfg.lstm.hidden} hidden) and "
-        f"temporal convolution trained from scratch here; {cfg.window}-frame windows"
+        f"temporal convolution trained from scratch here; {cfg.window}-frame windows; beyond "
+        f"the paper, a whole-video bidirectional {cfg.video.cell.upper()} ({cfg.video.layers} x "
+        f"{cfg.video.hidden} per direction) on the stickers' tracks, grammar decoding and each "
+        f"move's kind from its tracked path's bend (threshold fit on the training people)"
     )
     result = common.results_document(
         "lfd-actions",
@@ -294,6 +380,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             "segment_confusion": segments.tolist(),
             "primitives": list(PRIMITIVES),
             "training_seconds": {str(k): v for k, v in seconds.items()},
+            "bend_threshold": {str(k): float(folds[k]["bend_threshold"]) for k in cfg.folds},
             "figures": figures,
             "wall_seconds": time.perf_counter() - t_start,
         },
@@ -302,7 +389,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         out,
         result,
         title="Paper B, Table 5.5: action-primitive recognition",
-        sections=_table_md(confusion["lstm_vote"], segments, PRIMITIVES),
+        sections=_table_md(confusion["lstm_vote"], segments, confusion[BEST], PRIMITIVES),
     )
     return result
 
@@ -333,7 +420,13 @@ def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dic
     rows = [
         common.row(
             "overall frame accuracy, LSTM + 15-frame vote", "", PAPER_OVERALL, c.trace() / c.sum()
-        )
+        ),
+        common.row(
+            f"overall frame accuracy, {BEST_NAME} (target >= 0.97)",
+            "",
+            PAPER_OVERALL,
+            confusion[BEST].trace() / confusion[BEST].sum(),
+        ),
     ]
     for i, name in enumerate(names):
         rows.append(
@@ -362,7 +455,10 @@ def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dic
         "tcn_vote": "temporal conv + vote",
         "lstm_grammar": "LSTM + grammar decoding",
         "tcn_grammar": "temporal conv + grammar decoding",
+        "video": "whole-video bidirectional RNN on the tracks",
+        "video_grammar": "whole-video bidirectional RNN + grammar decoding",
     }
+    best = "bidirectional RNN + grammar + path bend"
     for m, label in labels.items():
         rows.append(
             common.row(
@@ -372,6 +468,21 @@ def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dic
                 confusion[m].trace() / confusion[m].sum(),
             )
         )
+    b = confusion[BEST]
+    for i, name in enumerate(names):
+        rows.append(
+            common.row(
+                f"{name}: frames recognised ({best})", "", None, b[i, i] / max(1, b[i].sum())
+            )
+        )
+    rows.append(
+        common.row(
+            f"MoveJ / MoveL frames confused ({best})",
+            "",
+            None,
+            (b[j, l_] + b[l_, j]) / max(1, b[j].sum() + b[l_].sum()),
+        )
+    )
     rows.append(
         common.row(
             "segments recognised (most frames right), LSTM + vote",
@@ -389,10 +500,19 @@ def _rows(confusion: dict, segments: np.ndarray, folds: dict, names) -> list[dic
                 float(np.mean(f["lstm_vote"] == f["truth"])),
             )
         )
+    for k, f in folds.items():
+        rows.append(
+            common.row(
+                f"held-out demonstrator d{k + 1}: frame accuracy, {best}",
+                "",
+                None,
+                float(np.mean(f[BEST] == f["truth"])),
+            )
+        )
     return rows
 
 
-def _table_md(c: np.ndarray, segments: np.ndarray, names) -> str:
+def _table_md(c: np.ndarray, segments: np.ndarray, best: np.ndarray, names) -> str:
     scaled = c / c.sum(1, keepdims=True) * 50
     lines = [
         "",
@@ -422,6 +542,17 @@ def _table_md(c: np.ndarray, segments: np.ndarray, names) -> str:
     ]
     for i, name in enumerate(names):
         lines.append(f"| {name} | " + " | ".join(str(int(v)) for v in segments[i]) + " |")
+    lines += [
+        "",
+        "Beyond paper B: whole-video bidirectional RNN on the stickers' tracks, grammar decoding,"
+        " each move's"
+        " kind from its tracked path's bend (raw frame counts):",
+        "",
+        "| truth \\ recognised | " + " | ".join(names) + " |",
+        "|---" * (len(names) + 1) + "|",
+    ]
+    for i, name in enumerate(names):
+        lines.append(f"| {name} | " + " | ".join(str(int(v)) for v in best[i]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -434,7 +565,13 @@ def _plt():
     return plt
 
 
-def _figure_confusion(out: Path, c: np.ndarray, names) -> str:
+def _figure_confusion(
+    out: Path,
+    c: np.ndarray,
+    names,
+    file: str = "table55_confusion.png",
+    title: str = "held-out demonstrators, LSTM + 15-frame vote",
+) -> str:
     plt = _plt()
     rate = c / c.sum(1, keepdims=True)
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
@@ -453,19 +590,20 @@ def _figure_confusion(out: Path, c: np.ndarray, names) -> str:
     ax.set_yticks(range(len(names)), names)
     ax.set_xlabel("recognised")
     ax.set_ylabel("truth")
-    ax.set_title("held-out demonstrators, LSTM + 15-frame vote")
+    ax.set_title(title)
     fig.colorbar(im, ax=ax, fraction=0.046)
-    return common.save_png(fig, out, "table55_confusion.png")
+    return common.save_png(fig, out, file)
 
 
 def _figure_accuracy(out: Path, confusion: dict, folds: dict, demonstrators) -> str:
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(9, 4))
     methods = list(confusion)
     x = np.arange(len(folds))
     for i, m in enumerate(methods):
         acc = [np.mean(f[m] == f["truth"]) for f in folds.values()]
-        ax.bar(x + (i - len(methods) / 2 + 0.5) * 0.16, acc, 0.16, label=m)
+        width = 0.85 / len(methods)
+        ax.bar(x + (i - len(methods) / 2 + 0.5) * width, acc, width, label=m)
     ax.set_xticks(x, [f"held out {demonstrators[k].name}" for k in folds])
     ax.set_ylabel("frame accuracy")
     ax.set_ylim(0, 1)
@@ -488,6 +626,7 @@ def _figure_timeline(out: Path, fold: dict, names) -> str:
         "lstm_grammar": "LSTM + grammar",
         "tcn_vote": "TCN + vote",
         "tcn_grammar": "TCN + grammar",
+        BEST: "BiRNN + grammar + bend",
     }
     for row, key in enumerate(rows):
         ax.scatter(
@@ -512,8 +651,8 @@ def _figure_timeline(out: Path, fold: dict, names) -> str:
 
 def _figure_losses(out: Path, losses: dict) -> str:
     plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3))
-    for ax, m in zip(axes, ("cnn", "lstm", "tcn"), strict=True):
+    fig, axes = plt.subplots(1, len(TRAINED), figsize=(3.4 * len(TRAINED), 3))
+    for ax, m in zip(axes, TRAINED, strict=True):
         for k, per in losses.items():
             v = np.asarray(per[m])
             ax.plot(np.convolve(v, np.ones(20) / 20, mode="valid"), label=f"fold {k}", lw=0.8)

@@ -13,6 +13,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def runs(labels) -> list[tuple[int, int, int]]:
+    """(label, start, end) of each maximal run of equal labels in a (T,) sequence (end
+    exclusive)."""
+    labels = np.asarray(labels)
+    if labels.ndim != 1:
+        raise ValueError(f"labels must be (T,), got shape {labels.shape}")
+    if len(labels) == 0:
+        return []
+    edges = np.flatnonzero(np.diff(labels)) + 1
+    starts, ends = np.r_[0, edges], np.r_[edges, len(labels)]
+    return [(int(labels[s]), int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
+
+
 def soft_vote(window_probabilities, n_frames: int, window: int) -> np.ndarray:
     """(n_windows, C) window probabilities (window k covers frames k .. k + window - 1; one
     window for a video shorter than ``window``) -> (n_frames, C): each frame's mean over the

@@ -28,6 +28,8 @@ import dataclasses
 
 import numpy as np
 
+from jaxgrasp.learning.grammar import runs
+
 PRIMITIVES = ("idle", "MoveJ", "MoveL", "pick", "place")
 IDLE, MOVEJ, MOVEL, PICK, PLACE = range(5)
 # paper B's task grammar; "move" is MoveJ or MoveL
@@ -168,19 +170,6 @@ class DemoScript:
     def segments(self) -> list[tuple[int, int, int]]:
         """(primitive, first frame, end frame) of each run of equal labels."""
         return runs(self.labels)
-
-
-def runs(labels) -> list[tuple[int, int, int]]:
-    """(label, start, end) of each maximal run of equal labels in a (T,) sequence (end
-    exclusive)."""
-    labels = np.asarray(labels)
-    if labels.ndim != 1:
-        raise ValueError(f"labels must be (T,), got shape {labels.shape}")
-    if len(labels) == 0:
-        return []
-    edges = np.flatnonzero(np.diff(labels)) + 1
-    starts, ends = np.r_[0, edges], np.r_[edges, len(labels)]
-    return [(int(labels[s]), int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
 
 
 def _layout(rng, objects, area, n_free: int = 1):
