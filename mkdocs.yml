@@ -43,6 +43,7 @@ nav:
   - Learning from demonstration (paper B): learning-from-demonstration.md
   - Action learning (paper A): action-learning.md
   - RL baseline: rl-baseline.md
+  - Scale-out (several devices): scale-out.md
   - Benchmarks: benchmarks.md
   - Reproducibility: reproducibility.md
   - Running on a GPU: gpu.md

@@ -25,7 +25,7 @@ from jaxgrasp.kinematics import (
 
 __version__ = "0.1.0"
 
-_LAZY = ("sim", "bench", "learning", "perception", "grasp")
+_LAZY = ("sim", "bench", "learning", "perception", "grasp", "sharding")
 
 __all__ = [
     "DHChain",
@@ -45,6 +45,7 @@ __all__ = [
     "robots",
     "se3",
     "serial_chain",
+    "sharding",
     "sim",
 ]
 

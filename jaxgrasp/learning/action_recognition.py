@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import steps as step_loop
 
 WINDOW = 15  # paper B's sliding window [frames]
@@ -264,12 +265,14 @@ def train_frame_cnn(
     seed: int = 0,
     checkpoint_dir=None,
     progress=True,
+    mesh=None,
 ) -> tuple[dict, np.ndarray]:
     """Train ``model`` on frames (N, S, S, 3) uint8, their primitives (N,), the hand's pixel
     (N, 2) (NaN out of view) and state (N, 3) (height [m], opening [m], holding 0 / 1): cross
     entropy of the primitive + hand_weight x (squared errors of the position and the
     standardised height and opening where the hand is in view + cross entropies of its being
-    in view and holding). Returns (params, losses)."""
+    in view and holding). ``mesh``: data-parallel over its devices (``jaxgrasp.sharding``).
+    Returns (params, losses)."""
     f, lab = check_frames(frames, labels, model.n_classes)
     hand = np.asarray(hand_px, np.float64)
     if hand.shape != (len(f), 2):
@@ -307,15 +310,18 @@ def train_frame_cnn(
         x = jnp.where(flip[:, None, None, None], x[:, :, ::-1], x)
         uv = uv_d[ids] + shift * (2.0 / (S - 1))
         uv = uv.at[:, 0].set(jnp.where(flip, -uv[:, 0], uv[:, 0]))
+        x, uv, lab_b, seen_b, st_b, held_b = sharding.constrain_batch(
+            (x, uv, lab_d[ids], seen_d[ids], st_d[ids], held_d[ids]), mesh
+        )
 
         def loss_fn(p):
             out = model.apply({"params": p}, x)
-            ce = optax.softmax_cross_entropy_with_integer_labels(out.logits, lab_d[ids]).mean()
-            vis = seen_d[ids].astype(jnp.float32)
+            ce = optax.softmax_cross_entropy_with_integer_labels(out.logits, lab_b).mean()
+            vis = seen_b.astype(jnp.float32)
             pos = (vis * jnp.sum((out.hand[:, :2] - uv) ** 2, -1)).sum() / (vis.sum() + 1)
             bce = optax.sigmoid_binary_cross_entropy(out.hand[:, 2], vis).mean()
-            hz = (vis * jnp.sum((out.state[:, :2] - st_d[ids]) ** 2, -1)).sum() / (vis.sum() + 1)
-            bce_held = optax.sigmoid_binary_cross_entropy(out.state[:, 2], held_d[ids]).mean()
+            hz = (vis * jnp.sum((out.state[:, :2] - st_b) ** 2, -1)).sum() / (vis.sum() + 1)
+            bce_held = optax.sigmoid_binary_cross_entropy(out.state[:, 2], held_b).mean()
             return ce + s.hand_weight * (pos + bce + hz + bce_held)
 
         value, grads = jax.value_and_grad(loss_fn)(state["params"])
@@ -339,6 +345,7 @@ def train_frame_cnn(
         checkpoint_every=s.checkpoint_every,
         progress=progress,
         desc="train frame CNN",
+        mesh=mesh,
     )
     return state["params"], losses
 
@@ -431,11 +438,13 @@ def train_sequence_model(
     checkpoint_dir=None,
     progress=True,
     desc: str = "train sequence model",
+    mesh=None,
 ) -> tuple[WindowModel, np.ndarray]:
     """Train a window classifier on frame features (N, F) of demonstrations whose frame
     offsets are ``start`` (D + 1,) (every demonstration at least ``window`` frames): each step
-    draws ``batch_size`` windows; the target is ``window_targets``' label. Returns (the
-    WindowModel, the loss of each step)."""
+    draws ``batch_size`` windows; the target is ``window_targets``' label. ``mesh``:
+    data-parallel over its devices (``jaxgrasp.sharding``). Returns (the WindowModel, the loss
+    of each step)."""
     feats = np.asarray(features, np.float32)
     if feats.ndim == 2 and len(feats):
         mean, std = feats.mean(0), feats.std(0) + 1e-6
@@ -462,11 +471,13 @@ def train_sequence_model(
     def step(state, feats_d, first_d, targets_d, key):
         k_ids, k_drop = jax.random.split(key)
         ids = jax.random.choice(k_ids, first_d.shape[0], (s.batch_size,), replace=False)
-        x = feats_d[first_d[ids][:, None] + offsets]
+        x, y = sharding.constrain_batch(
+            (feats_d[first_d[ids][:, None] + offsets], targets_d[ids]), mesh
+        )
 
         def loss_fn(p):
             logits = model.apply({"params": p}, x, train=True, rngs={"dropout": k_drop})
-            return optax.softmax_cross_entropy_with_integer_labels(logits, targets_d[ids]).mean()
+            return optax.softmax_cross_entropy_with_integer_labels(logits, y).mean()
 
         value, grads = jax.value_and_grad(loss_fn)(state["params"])
         updates, opt = tx.update(grads, state["opt"], state["params"])
@@ -484,6 +495,7 @@ def train_sequence_model(
         checkpoint_every=s.checkpoint_every,
         progress=progress,
         desc=desc,
+        mesh=mesh,
     )
     return WindowModel(model, state["params"], jnp.asarray(mean), jnp.asarray(std)), losses
 

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import augment, checkpoint, ssd, yolo
 
 OPTIMISERS = ("sgdm", "adam", "rmsprop")  # paper A compares these three
@@ -111,10 +112,13 @@ Spec = ssd.SSDSpec | yolo.YOLOSpec
 
 
 class DetectorTrainer:
-    """Compiles the training step of a (spec, settings); ``fit`` trains or resumes."""
+    """Compiles the training step of a (spec, settings); ``fit`` trains or resumes. ``mesh``
+    (``jaxgrasp.sharding.batch_mesh()``): data-parallel over its devices (variables, optimiser
+    state and the dataset replicated, each minibatch split along the batch; batch statistics
+    and gradients over the whole minibatch, reduced by XLA)."""
 
-    def __init__(self, spec: Spec, settings: DetectorSettings):
-        self.spec, self.s = spec, settings
+    def __init__(self, spec: Spec, settings: DetectorSettings, *, mesh=None):
+        self.spec, self.s, self.mesh = spec, settings, mesh
         self.model, self.side = spec.model, int(spec.image_side)
         # jitted: flax's init otherwise runs op by op, which takes longer than compiling it
         self._init = jax.jit(self.model.init)
@@ -152,6 +156,7 @@ class DetectorTrainer:
         if self.s.colour_jitter is not None:
             imgs = self.s.colour_jitter(jax.random.fold_in(key, 2), imgs)
         assigned = self.spec.assign(bx, data.labels[ids], data.valid[ids])
+        imgs, assigned = sharding.constrain_batch((imgs, assigned), self.mesh)
 
         def f(params):
             outputs, new = self.model.apply(
@@ -203,6 +208,10 @@ class DetectorTrainer:
                 start = int(state["epoch"])
         arrays = Dataset(*(None if x is None else jnp.asarray(x) for x in data))
         variables, opt_state, losses = state["variables"], state["opt_state"], state["losses"]
+        if self.mesh is not None:
+            variables, opt_state, arrays = sharding.replicate(
+                (variables, opt_state, arrays), self.mesh
+            )
         base = jax.random.key(seed + 7_919)
         bar = tqdm(range(start, self.s.epochs), desc=f"train detector seed {seed}",
                    disable=not progress, initial=start, total=self.s.epochs)  # fmt: skip

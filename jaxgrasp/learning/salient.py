@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import augment, checkpoint, u2net
 
 
@@ -58,10 +59,12 @@ def check_crops(images: np.ndarray, masks: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 class SalientTrainer:
-    """Compiles the training step of a (model, settings); ``fit`` trains or resumes."""
+    """Compiles the training step of a (model, settings); ``fit`` trains or resumes. ``mesh``
+    (``jaxgrasp.sharding.batch_mesh()``): data-parallel over its devices (variables, optimiser
+    state and the crops replicated, each minibatch split along the batch)."""
 
-    def __init__(self, model: u2net.U2Net, settings: SalientSettings):
-        self.model, self.s = model, settings
+    def __init__(self, model: u2net.U2Net, settings: SalientSettings, *, mesh=None):
+        self.model, self.s, self.mesh = model, settings, mesh
         self._init = jax.jit(self.model.init, static_argnames="train")
         warmup = max(1, settings.steps // 20)
         lr = optax.warmup_cosine_decay_schedule(
@@ -80,6 +83,7 @@ class SalientTrainer:
         y = masks[ids].astype(jnp.float32)
         if self.s.augment is not None:
             x, y = self.s.augment(k_aug, x, y)
+        x, y = sharding.constrain_batch((x, y), self.mesh)
 
         def f(params):
             (fused, sides), new = self.model.apply(
@@ -131,6 +135,10 @@ class SalientTrainer:
                 start = int(state["step"])
         variables, opt_state, losses = state["variables"], state["opt_state"], state["losses"]
         im_d, mk_d = jnp.asarray(im), jnp.asarray(mk)
+        if self.mesh is not None:
+            variables, opt_state, im_d, mk_d = sharding.replicate(
+                (variables, opt_state, im_d, mk_d), self.mesh
+            )
         base = jax.random.key(seed + 104_729)
         bar = tqdm(
             range(start, self.s.steps),

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import checkpoint
 
 
@@ -29,11 +30,14 @@ def run_steps(
     checkpoint_every: int = 100,
     progress: bool = True,
     desc: str = "train",
+    mesh=None,
 ) -> tuple[Any, np.ndarray]:
     """Run ``state, loss = step(state, *data, key)`` for steps 0..steps-1 (or from the
     checkpoint in ``checkpoint_dir``). ``state`` is a pytree of arrays (parameters, optimiser
-    state, ...). Returns (the final state, the loss of each step (steps,)); raises
-    FloatingPointError if a loss is not finite."""
+    state, ...). ``mesh`` (``jaxgrasp.sharding.batch_mesh()``): state and data are replicated
+    on its devices, for a ``step`` that splits its minibatch over them
+    (``sharding.constrain_batch``: data-parallel training). Returns (the final state, the loss
+    of each step (steps,)); raises FloatingPointError if a loss is not finite."""
     from tqdm.auto import tqdm
 
     if int(steps) < 1 or int(checkpoint_every) < 1:
@@ -47,6 +51,8 @@ def run_steps(
         if ckpt.latest_step() is not None:
             full = ckpt.restore(full)
             start = int(full["step"])
+    if mesh is not None:
+        full, data = sharding.replicate((full, tuple(data)), mesh)
     state, losses = full["state"], full["losses"]
     base = jax.random.key(seed + 104_729)
     bar = tqdm(range(start, steps), desc=desc, disable=not progress, initial=start, total=steps)

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import checkpoint, ik_mlp
 
 
@@ -69,12 +70,23 @@ class TrainResult:
 
 class Trainer:
     """Compiles the epoch and evaluation functions once per (model, task, settings); ``fit`` can
-    then be called for several seeds without recompiling."""
+    then be called for several seeds without recompiling.
+
+    ``mesh`` (``jaxgrasp.sharding.batch_mesh()``): data-parallel training over its devices:
+    parameters, optimiser state and the training set replicated, every minibatch split along
+    the batch, the gradients summed across devices by XLA (the same steps as on one device, to
+    float32 rounding; batch_size should be a multiple of the device count)."""
 
     def __init__(
-        self, model: ik_mlp.IKMLP, task: ik_mlp.Task, settings: TrainSettings, n_train: int
+        self,
+        model: ik_mlp.IKMLP,
+        task: ik_mlp.Task,
+        settings: TrainSettings,
+        n_train: int,
+        *,
+        mesh=None,
     ):
-        self.model, self.task, self.s = model, task, settings
+        self.model, self.task, self.s, self.mesh = model, task, settings, mesh
         steps = settings.steps_per_epoch if settings.streaming else n_train // settings.batch_size
         if steps < 1:
             raise ValueError(
@@ -120,12 +132,11 @@ class Trainer:
             params, opt_state = carry
             if self.s.streaming:  # fresh poses; those outside the cube get zero weight
                 _, Xb, ob, inside = ik_mlp.sample_poses(self.task, k_step, 2 * B)
-                value, grads = jax.value_and_grad(self._loss)(
-                    params, Xb, ob, inside.astype(Xb.dtype)
-                )
+                Xb, ob, wb = sharding.constrain_batch((Xb, ob, inside.astype(Xb.dtype)), self.mesh)
+                value, grads = jax.value_and_grad(self._loss)(params, Xb, ob, wb)
             else:
-                ids = k_step
-                value, grads = jax.value_and_grad(self._loss)(params, X[ids], o[ids])
+                Xb, ob = sharding.constrain_batch((X[k_step], o[k_step]), self.mesh)
+                value, grads = jax.value_and_grad(self._loss)(params, Xb, ob)
             updates, opt_state = self.tx.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), value
 
@@ -177,6 +188,10 @@ class Trainer:
             if not (np.all(np.isfinite(np.asarray(X))) and np.all(np.isfinite(np.asarray(o)))):
                 raise ValueError(f"{name} poses must be finite")
         params, opt_state, history = state["params"], state["opt_state"], state["history"]
+        if self.mesh is not None:
+            params, opt_state, X_tr, o_tr, X_te, o_te = sharding.replicate(
+                (params, opt_state, X_tr, o_tr, X_te, o_te), self.mesh
+            )
         base_key = jax.random.key(seed + 1_000_003)
         bar = tqdm(
             range(start, self.s.epochs),

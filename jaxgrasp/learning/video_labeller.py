@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import steps as step_loop
 from jaxgrasp.learning.action_recognition import RecognitionSettings
 
@@ -129,14 +130,15 @@ def train_video_labeller(
     checkpoint_dir=None,
     progress=True,
     desc: str = "train video labeller",
+    mesh=None,
 ) -> tuple[VideoModel, np.ndarray]:
     """Train ``model`` on whole videos: features (N, F) and labels (N,) of D videos whose frame
     offsets are ``start`` (D + 1,); each step draws ``s.batch_size`` videos (fewer if there are
     fewer) and minimises the mean cross entropy over their frames. ``mirror_sign`` (F,) of +-1:
     each drawn video is mirrored with probability 1/2 (the feature columns times these signs).
     ``warp``: each drawn video is replayed at a speed drawn log-uniformly from [1 / (1 + warp),
-    1 + warp] (``time_warp``: people move at their own pace). Returns (the VideoModel, the loss
-    of each step)."""
+    1 + warp] (``time_warp``: people move at their own pace). ``mesh``: data-parallel over its
+    devices (``jaxgrasp.sharding``). Returns (the VideoModel, the loss of each step)."""
     x, y, lengths = _padded(features, labels, start, model.n_classes)
     F = x.shape[2]
     if mirror_sign is None:
@@ -173,6 +175,7 @@ def train_video_labeller(
         xb, yb, lb = time_warp(xb, y_d[ids], len_d[ids], rate)
         mask = (jnp.arange(x_d.shape[1])[None] < lb[:, None]).astype(jnp.float32)
         xb = (with_change(xb) - mean) / std * mask[..., None]
+        xb, yb, lb, mask = sharding.constrain_batch((xb, yb, lb, mask), mesh)
 
         def loss_fn(p):
             logits = model.apply({"params": p}, xb, lb, train=True, rngs={"dropout": k_drop})
@@ -193,6 +196,7 @@ def train_video_labeller(
         checkpoint_every=s.checkpoint_every,
         progress=progress,
         desc=desc,
+        mesh=mesh,
     )
     return VideoModel(model, state["params"], jnp.asarray(mean), jnp.asarray(std)), losses
 
