@@ -63,7 +63,12 @@ def check_kinematics(mesh):
             out = f(chain, qs)
             assert _is_batch_sharded(out, mesh), f"{name}: {out.sharding}"
             _assert_close(name, sharding.unpad(out, n), f(chain, _one_device(q)), atol=0)
-    # IK on the uneven batch only (each batch shape is a compile of the solver)
+
+
+def check_ik(mesh):
+    chain = jg.robots.load("fanuc_m10ia")
+    n = 10  # uneven: padded to 12, cut back (each batch shape is a compile of the solver)
+    q = jax.random.uniform(jax.random.key(n), (n, chain.n_joints), minval=-1.5, maxval=1.5)
     T = jg.fk(chain, q)
     key = jax.random.key(1)
     r = jg.ik(chain, sharding.shard_batch(T, mesh), key=key)
@@ -261,6 +266,7 @@ def check_segmentation_training(mesh):
 CHECKS = {
     "helpers": check_helpers,
     "kinematics": check_kinematics,
+    "ik": check_ik,
     "ik_mlp": check_ik_mlp,
     "antipodal": check_antipodal,
     "grasp_trials": check_grasp_trials,

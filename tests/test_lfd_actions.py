@@ -308,14 +308,14 @@ def test_the_lfd_actions_config_loads_and_rejects_bad_values():
 
 
 def test_table55_confusion_and_segments_by_hand():
-    from jaxgrasp.experiments import lfd_actions as X
+    from jaxgrasp.experiments import lfd_actions_report as report
 
     truth = np.array([0, 0, 1, 1, 1, 3, 3, 0, 0, 2, 2, 2])
     pred = np.array([0, 1, 1, 2, 1, 3, 4, 0, 0, 1, 1, 2])
     demo = np.r_[np.zeros(7, int), np.ones(5, int)]
-    c = X._confusion(truth, pred, 5)
+    c = report.confusion_matrix(truth, pred, 5)
     assert c[0, 0] == 3 and c[0, 1] == 1 and c[1, 2] == 1 and c[2, 1] == 2 and c.sum() == 12
-    seg = X._segment_confusion(truth, pred, demo, 5)
+    seg = report.segment_confusion(truth, pred, demo, 5)
     # segments: idle, MoveJ (2 of 3 right), pick (1 / 1 tie: the smaller label), idle, MoveL
     # (2 of 3 taken for MoveJ)
     assert seg[0, 0] == 2 and seg[1, 1] == 1 and seg[3, 3] == 1 and seg[2, 1] == 1
@@ -328,6 +328,7 @@ def test_a_tiny_lfd_actions_run_and_its_rerun(tmp_path):
     from jaxgrasp import config
     from jaxgrasp.experiments import CONFIG_DIR
     from jaxgrasp.experiments import lfd_actions as X
+    from jaxgrasp.experiments import lfd_actions_report as report
 
     cfg = config.load(CONFIG_DIR / "lfd_actions.yaml", X.Config)
     cfg = config.with_overrides(cfg, [*cfg.quick, "demos_per_demonstrator=1", "render_px=64"])
@@ -335,9 +336,9 @@ def test_a_tiny_lfd_actions_run_and_its_rerun(tmp_path):
     rows = {r["metric"]: r["ours"] for r in result["rows"]}
     assert 0.0 <= rows["overall frame accuracy, LSTM + 15-frame vote"] <= 1.0
     assert np.asarray(result["confusion"]["lstm_vote"]).sum() > 100
-    assert 0.0 <= rows[f"overall frame accuracy, {X.BEST_NAME} (target >= 0.97)"] <= 1.0
+    assert 0.0 <= rows[f"overall frame accuracy, {report.BEST_NAME} (target >= 0.97)"] <= 1.0
     assert (
-        np.asarray(result["confusion"][X.BEST]).sum()
+        np.asarray(result["confusion"][report.BEST]).sum()
         == np.asarray(result["confusion"]["lstm_vote"]).sum()
     )
     assert 0 < result["bend_threshold"]["4"] < 0.5

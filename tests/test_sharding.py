@@ -31,13 +31,14 @@ def _run_worker(*checks, timeout=900):
         assert f"ok {c}" in r.stdout
 
 
-def test_sharded_fk_jacobian_and_ik_equal_one_device():
+def test_sharded_fk_and_jacobian_equal_one_device():
     _run_worker("helpers", "kinematics")
 
 
 @pytest.mark.slow  # each compiles its models twice in the subprocess
-def test_sharded_ik_mlp_scorer_and_trainers_equal_one_device():
+def test_sharded_ik_ik_mlp_scorer_and_trainers_equal_one_device():
     _run_worker(
+        "ik",
         "ik_mlp_training",
         "ik_mlp",
         "antipodal",

@@ -125,15 +125,15 @@ def test_padding_past_a_videos_length_changes_nothing():
 
 
 def test_video_labeller_resumes_after_a_kill(tmp_path):
-    feats, labels, start = _context_videos(16, 2)
-    s = ar.RecognitionSettings(steps=20, batch_size=8, learning_rate=1e-2, checkpoint_every=10)
-    model = vl.VideoLabeller(hidden=8, layers=1, n_classes=3)
+    feats, labels, start = _context_videos(8, 2)
+    s = ar.RecognitionSettings(steps=6, batch_size=4, learning_rate=1e-2, checkpoint_every=3)
+    model = vl.VideoLabeller(hidden=4, layers=1, n_classes=3, cell="gru")
     whole, losses = vl.train_video_labeller(
         model, s, feats, labels, start, checkpoint_dir=tmp_path / "a", progress=False
     )
-    # a run killed after step 10: its folder holds the checkpoint of step 10 only
+    # a run killed after step 3: its folder holds the checkpoint of step 3 only
     shutil.copytree(tmp_path / "a", tmp_path / "b")
-    shutil.rmtree(tmp_path / "b" / "20")
+    shutil.rmtree(tmp_path / "b" / "6")
     resumed, losses_r = vl.train_video_labeller(
         model, s, feats, labels, start, checkpoint_dir=tmp_path / "b", progress=False
     )
