@@ -263,6 +263,30 @@ def check_segmentation_training(mesh):
     )
 
 
+def check_grasp_network_training(mesh):
+    from jaxgrasp.learning import graspnet as N
+
+    rng = np.random.default_rng(0)
+    crops = rng.integers(0, 255, (16, 32, 32, 3), dtype=np.uint8)
+    samples = N.GraspSamples(
+        crops,
+        rng.uniform(0, 1, 16).astype(np.float32),
+        rng.uniform(-1.5, 1.5, (16, 1)).astype(np.float32),
+        np.ones((16, 1), bool),
+    )
+    s = N.GraspTrainSettings(steps=3, batch_size=8, learning_rate=1e-3, checkpoint_every=3)
+    _parallel_equals_serial(
+        "GraspNet",
+        lambda m: N.train_graspnet(N.GraspNet(), s, samples, progress=False, mesh=m),
+    )
+    images = rng.integers(0, 255, (16, 48, 48, 3), dtype=np.uint8)  # GG-CNN: a multiple of 12
+    maps = N.GraspMaps(images, *(rng.uniform(0, 1, (4, 16, 48, 48)).astype(np.float32)))
+    _parallel_equals_serial(
+        "GG-CNN",
+        lambda m: N.train_ggcnn(N.GGCNN(), s, maps, progress=False, mesh=m),
+    )
+
+
 CHECKS = {
     "helpers": check_helpers,
     "kinematics": check_kinematics,
@@ -274,6 +298,7 @@ CHECKS = {
     "recognition_training": check_recognition_training,
     "detector_training": check_detector_training,
     "segmentation_training": check_segmentation_training,
+    "grasp_network_training": check_grasp_network_training,
 }
 
 

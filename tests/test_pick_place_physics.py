@@ -100,7 +100,7 @@ def _beam_on_blade(world, yaw: float, blade: float) -> None:
 
 @needs_egl
 @physics_pinned
-@pytest.mark.slow  # ~55 s of physics; the two-neighbour case below stays in the default run
+@pytest.mark.slow  # ~55 s of physics
 def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip():
     """The oracle is MuJoCo: a beam laid across one blade of the scissors, 30 mm from their
     crossing, pins that blade: the slip correction's grasp slips with the beam on it. The
@@ -140,6 +140,7 @@ def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip()
     cell.close()
 
 
+@pytest.mark.slow  # ~36 s of physics; the push and the blocked descent stay in the default run
 @needs_egl
 @physics_pinned
 def test_two_neighbours_resting_on_the_target_are_pushed_off_in_turn():

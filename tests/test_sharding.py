@@ -45,6 +45,7 @@ def test_sharded_ik_ik_mlp_scorer_and_trainers_equal_one_device():
         "recognition_training",
         "detector_training",
         "segmentation_training",
+        "grasp_network_training",
     )
 
 

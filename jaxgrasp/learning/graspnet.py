@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxgrasp import sharding
 from jaxgrasp.learning import steps as step_loop
 
 _FORMAT = "jaxgrasp-grasp-network-1"
@@ -277,9 +278,10 @@ def graspnet_loss(out: GraspNetOutput, quality, angles, angle_ok, angle_weight: 
 
 
 def _fit(model, s: GraspTrainSettings, data: tuple, batch_loss, *, side_px: int, seed: int,
-         checkpoint_dir, progress: bool, desc: str) -> tuple[dict, np.ndarray]:  # fmt: skip
+         checkpoint_dir, progress: bool, desc: str, mesh) -> tuple[dict, np.ndarray]:  # fmt: skip
     """Adam on ``batch_loss(apply, data, key)`` (the minibatch drawn inside from ``key``;
-    ``apply(x)`` runs the network) for s.steps steps through ``steps.run_steps``."""
+    ``apply(x)`` runs the network on x split along the batch over ``mesh``, if one is given:
+    data-parallel) for s.steps steps through ``steps.run_steps``."""
     tx = _adam(s)
     params = jax.jit(model.init)(
         jax.random.key(seed), jnp.zeros((1, side_px, side_px, 3), jnp.uint8)
@@ -289,7 +291,10 @@ def _fit(model, s: GraspTrainSettings, data: tuple, batch_loss, *, side_px: int,
         *arrays, key = data_and_key
 
         def loss_fn(p):
-            return batch_loss(lambda x: model.apply({"params": p}, x), arrays, key)
+            def apply(x):
+                return model.apply({"params": p}, sharding.constrain_batch(x, mesh))
+
+            return batch_loss(apply, arrays, key)
 
         value, grads = jax.value_and_grad(loss_fn)(state["params"])
         updates, opt = tx.update(grads, state["opt"], state["params"])
@@ -305,6 +310,7 @@ def _fit(model, s: GraspTrainSettings, data: tuple, batch_loss, *, side_px: int,
         checkpoint_every=s.checkpoint_every,
         progress=progress,
         desc=desc,
+        mesh=mesh,
     )
     return state["params"], losses
 
@@ -317,9 +323,11 @@ def train_graspnet(
     seed: int = 0,
     checkpoint_dir=None,
     progress: bool = True,
+    mesh=None,
 ) -> tuple[dict, np.ndarray]:
     """Train ``model`` on ``samples`` (random minibatches, turns / mirrors of ``s.group`` with
-    the angles turned alike, lighting jitter). Returns (params, the loss of each step)."""
+    the angles turned alike, lighting jitter); ``mesh``: data-parallel over its devices
+    (``jaxgrasp.sharding``). Returns (params, the loss of each step)."""
     d = check_samples(samples)
 
     def batch_loss(apply, arrays, key):
@@ -333,7 +341,8 @@ def train_graspnet(
         return graspnet_loss(apply(x), quality[ids], a, ok[ids], s.angle_weight)
 
     return _fit(model, s, tuple(d), batch_loss, side_px=d.crops.shape[1], seed=seed,
-                checkpoint_dir=checkpoint_dir, progress=progress, desc="GraspNet")  # fmt: skip
+                checkpoint_dir=checkpoint_dir, progress=progress, desc="GraspNet",
+                mesh=mesh)  # fmt: skip
 
 
 def _turned_maps(m: GraspMaps, k, flip) -> GraspMaps:
@@ -354,10 +363,11 @@ def train_ggcnn(
     seed: int = 0,
     checkpoint_dir=None,
     progress: bool = True,
+    mesh=None,
 ) -> tuple[dict, np.ndarray]:
     """Train ``model`` on ``maps`` by GG-CNN's loss (the mean squared error of the four maps),
-    turns and mirrors of ``s.group`` applied to images and maps alike. Returns (params, the
-    loss of each step)."""
+    turns and mirrors of ``s.group`` applied to images and maps alike; ``mesh``: data-parallel
+    over its devices. Returns (params, the loss of each step)."""
     images = _check_images(maps.images, "images")
     N, S = images.shape[:2]
     rest = [np.asarray(v, np.float32) for v in maps[1:]]
@@ -374,7 +384,8 @@ def train_ggcnn(
         return sum(jnp.mean((o - y) ** 2) for o, y in zip(out, t[1:], strict=True))
 
     return _fit(model, s, (images, *rest), batch_loss, side_px=S, seed=seed,
-                checkpoint_dir=checkpoint_dir, progress=progress, desc="GG-CNN")  # fmt: skip
+                checkpoint_dir=checkpoint_dir, progress=progress, desc="GG-CNN",
+                mesh=mesh)  # fmt: skip
 
 
 # ------------------------------------------------------------------------------- inference
