@@ -59,6 +59,14 @@ def _convert(tp, value, where: str):
         tp = next(a for a in args if a is not type(None))
     if tp is float and isinstance(value, int | float) and not isinstance(value, bool):
         return float(value)
+    if tp is float and isinstance(value, str):
+        # YAML 1.1 (PyYAML) reads 1e-3 as a string (its floats need a dot: 1.0e-3)
+        try:
+            return float(value)
+        except ValueError:
+            raise ValueError(f"{where} must be float, got {value!r}") from None
+    if tp is float:
+        raise ValueError(f"{where} must be float, got {value!r}")
     if (
         tp in (int, bool, str)
         and not isinstance(value, tp)

@@ -73,17 +73,23 @@ def test_position_only_accepts_points():
 
 def test_q_init_at_solution_converges_immediately():
     c = jg.robots.load("fanuc_m10ia")
-    q = random_q(c, 8, seed=25).astype(np.float32)
+    q = random_q(c, N_TARGETS, seed=25).astype(np.float32)  # (shapes as above: no new compile)
     res = jg.ik(c, jg.fk(c, q), key=jax.random.key(4), q_init=q)
     assert np.all(res.success) and np.all(np.asarray(res.iterations) == 0)
 
 
 def test_batch_shapes():
+    # (a batch shape is flattened: 40 targets and 1 seed, the kernel of the tests of single
+    # targets below; the single target with a guess, test_a_target_solves_alone's)
     c = jg.robots.load("edo")
-    T = jg.fk(c, jnp.zeros((2, 3, 6)))
-    res = jg.ik(c, T, key=jax.random.key(0), num_seeds=2)
-    assert res.q.shape == (2, 3, 6) and res.pos_err.shape == (2, 3)
-    assert jg.ik(c, T[0, 0], key=jax.random.key(0), num_seeds=2).q.shape == (6,)
+    T = jg.fk(c, jnp.zeros((5, 8, 6)))
+    res = jg.ik(c, T, key=jax.random.key(0), num_seeds=1)
+    assert res.q.shape == (5, 8, 6) and res.pos_err.shape == (5, 8)
+    assert res.success.shape == res.iterations.shape == (5, 8)
+    flat = jg.ik(c, T.reshape(40, 4, 4), key=jax.random.key(0), num_seeds=1)
+    np.testing.assert_array_equal(np.asarray(res.q).reshape(40, 6), flat.q)
+    one = jg.ik(c, T[0, 0], key=jax.random.key(0), q_init=jnp.zeros(6), num_seeds=1)
+    assert one.q.shape == (6,) and one.pos_err.shape == () and bool(one.success)
 
 
 @pytest.mark.parametrize(
@@ -111,12 +117,14 @@ def test_bad_input_raises(kwargs, match):
 
 def test_no_recompilation_when_values_change():
     c1, c2 = jg.robots.load("edo"), jg.robots.load("ur5e")
-    T = jg.fk(c1, jnp.zeros((16, 6)))
-    jg.ik(c1, T, key=jax.random.key(0), num_seeds=2)
+    T = jg.fk(c1, jnp.zeros((40, 6)))
+    jg.ik(c1, T, key=jax.random.key(0), num_seeds=1)
     before = importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size()
     for s in range(2):
-        jg.ik(c2, T + 0.01 * s, key=jax.random.key(s), num_seeds=2, pos_tol=2e-4)
-        jg.ik(c2, T, key=jax.random.key(0), num_seeds=2, max_iters=3 + s)  # a traced bound
+        jg.ik(c2, T + 0.01 * s, key=jax.random.key(s), num_seeds=1, pos_tol=2e-4)
+        jg.ik(c2, T, key=jax.random.key(0), num_seeds=1, max_iters=3 + s)  # a traced bound
+        # another batch shape of as many targets, with a guess
+        jg.ik(c2, T.reshape(4, 10, 4, 4), key=jax.random.key(s), num_seeds=1, q_init=jnp.zeros(6))
     assert importlib.import_module("jaxgrasp.kinematics.ik")._ik_kernel._cache_size() == before
 
 
@@ -151,18 +159,28 @@ def test_orientation_axis_only():
 
 
 def test_nonfinite_q_init_and_q_fixed_never_give_nan():
+    # (shapes of test_reaches_random_targets and test_fixed_joints_paper_d: no new compile)
     c = jg.robots.load("edo")
-    q = random_q(c, 4, seed=27).astype(np.float32)
-    q[:, 3] = 0.0
-    T = jg.fk(c, q)
-    q_init = np.full((4, 6), np.nan, np.float32)
+    T = jg.fk(c, random_q(c, N_TARGETS, seed=27).astype(np.float32))
+    q_init = np.full((N_TARGETS, 6), np.nan, np.float32)
+    q_init[0, 2] = np.inf
+    q_init[1] = 0.3  # a guess, for contrast: only the non-finite ones are ignored
     res = jg.ik(c, T, key=jax.random.key(8), q_init=q_init)
-    assert np.all(np.isfinite(np.asarray(res.q))) and np.all(res.success)
+    assert np.all(np.isfinite(np.asarray(res.q))) and np.mean(res.success) >= 0.99
+    # non-finite entries of a guess are ignored (those joints of seed 0 stay random): an
+    # all-NaN guess gives what no guess gives, to the bit; the real guess changes the answer
+    blind = jg.ik(c, T, key=jax.random.key(8))
+    np.testing.assert_array_equal(np.asarray(res.q)[2:], np.asarray(blind.q)[2:])
+    np.testing.assert_array_equal(np.asarray(res.q)[0], np.asarray(blind.q)[0])
+    assert not np.array_equal(np.asarray(res.q)[1], np.asarray(blind.q)[1])
+    q = random_q(c, 100, seed=28).astype(np.float32)
+    q[:, 3] = 0.0
     q_fixed = q.copy()
     q_fixed[1, 3] = np.inf
-    res = jg.ik(c, T, key=jax.random.key(8), fixed_joints=(3,), q_fixed=q_fixed)
+    res = jg.ik(c, jg.fk(c, q), key=jax.random.key(8), fixed_joints=(3, 5), q_fixed=q_fixed)
     assert np.all(np.isfinite(np.asarray(res.q)))
-    np.testing.assert_array_equal(res.success, [True, False, True, True])
+    assert not bool(res.success[1])
+    assert np.mean(np.delete(np.asarray(res.success), 1)) >= 0.97
 
 
 def test_unconverged_run_returns_its_best_iterate():
@@ -170,7 +188,8 @@ def test_unconverged_run_returns_its_best_iterate():
     its start: three LM steps from 10 mrad off a solution land within 10 um (Gauss-Newton's
     quadratic convergence), though no target counts as a success."""
     c = jg.robots.load("edo")
-    q_true = c.lower + jax.random.uniform(jax.random.key(3), (32, 6)) * (c.upper - c.lower)
+    # (40 targets, 1 seed and a guess: test_a_target_solves_alone's batch, no new compile)
+    q_true = c.lower + jax.random.uniform(jax.random.key(3), (40, 6)) * (c.upper - c.lower)
     q_true = jnp.clip(q_true, c.lower + 0.1, c.upper - 0.1)
     T = jg.fk(c, q_true)
     start = jg.fk(c, q_true + 0.01)

@@ -103,9 +103,11 @@ def test_streaming_mode_trains(task, data):
 
 def test_resume_after_kill_gives_the_same_result(task, data, tmp_path):
     _, X, o = data
-    train, test = (X[:512], o[:512]), (X[512:], o[512:])
-    model = IKMLP(n_out=4, depth=2, width=16)
-    trainer = Trainer(model, task, TrainSettings(epochs=6, batch_size=128, checkpoint_every=2), 512)
+    # (the model, split and minibatch of test_quick_training_beats_untrained: its compiled epoch
+    # and evaluation are reused, another number of epochs compiles nothing)
+    train, test = (X[:900], o[:900]), (X[900:], o[900:])
+    model = IKMLP(n_out=4, depth=3, width=32)
+    trainer = Trainer(model, task, TrainSettings(epochs=6, batch_size=64, checkpoint_every=2), 900)
     ref = trainer.fit(3, train, test, progress=False)
 
     def kill_at_5(epoch):
@@ -136,6 +138,11 @@ def test_configs_load_and_reject_unknown_keys(tmp_path):
         config_lib.load(bad, ik_mlp_experiment.Config)
     with pytest.raises(ValueError, match="train.epochs must be int"):
         config_lib.load(paper, ik_mlp_experiment.Config, ["train.epochs=many"])
+    # floats: 1e-3 is a string to YAML 1.1 (no dot), a number to a user
+    lr = config_lib.load(paper, ik_mlp_experiment.Config, ["train.learning_rate=1e-3"])
+    assert lr.train.learning_rate == 1e-3 and isinstance(lr.train.learning_rate, float)
+    with pytest.raises(ValueError, match="train.learning_rate must be float"):
+        config_lib.load(paper, ik_mlp_experiment.Config, ["train.learning_rate=fast"])
     with pytest.raises(ValueError, match="does not exist"):
         config_lib.load(tmp_path / "nope.yaml", ik_mlp_experiment.Config)
 
@@ -228,30 +235,48 @@ def test_target_pose_and_refine(task, data):
     np.testing.assert_allclose(T[:, :3, 3], np.asarray(X), atol=1e-7)
     model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
     params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
-    r0 = ik_mlp.refine(model, params, task, X, o, steps=0)
-    np.testing.assert_allclose(r0.q, ik_mlp.predict_q(model, params, task, X, o), atol=1e-6)
+    # (144 targets in every jg.ik call below: 48 x 3 candidates, one compiled kernel)
+    X144, o144 = data[1][:144], data[2][:144]
+    r0 = ik_mlp.refine(model, params, task, X144, o144, steps=0)
+    np.testing.assert_allclose(r0.q, ik_mlp.predict_q(model, params, task, X144, o144), atol=1e-6)
     r = ik_mlp.refine(model, params, task, X, o, steps=2, candidates="all")
-    cand = ik_mlp.candidates_q(model, params, task, X, o)
-    singles = [
-        jg.ik(
-            task.chain,
-            ik_mlp.target_pose(task, X, o),
-            key=jax.random.key(0),
-            q_init=cand[:, h],
-            num_seeds=1,
-            max_iters=2,
-            pos_tol=1e-7,
-            rot_tol=1e-6,
-            fixed_joints=(3, 5),
-            q_fixed=task.q_fixed,
-            orientation_axis=2,
-        )
-        for h in range(3)
-    ]
-    score = np.stack([np.asarray(s.pos_err + 0.2 * s.rot_err) for s in singles], axis=1)
+    cand = ik_mlp.candidates_q(model, params, task, X, o)  # (48, 3, n)
+    # each candidate refined on its own, by one jg.ik call over the (3, 48) candidates
+    singles = jg.ik(
+        task.chain,
+        jnp.broadcast_to(ik_mlp.target_pose(task, X, o), (3, 48, 4, 4)),
+        key=jax.random.key(0),
+        q_init=jnp.swapaxes(cand, 0, 1),
+        num_seeds=1,
+        max_iters=2,
+        pos_tol=1e-7,
+        rot_tol=1e-6,
+        fixed_joints=(3, 5),
+        q_fixed=task.q_fixed,
+        orientation_axis=2,
+    )
+    score = np.asarray(singles.pos_err + 0.2 * singles.rot_err).T  # (48, 3)
     np.testing.assert_allclose(r.pos_err + 0.2 * r.rot_err, score.min(axis=1), rtol=1e-4, atol=1e-7)
     with pytest.raises(ValueError, match="candidates must be"):
         ik_mlp.refine(model, params, task, X, o, steps=1, candidates="some")
+    with pytest.raises(ValueError, match="repair must be"):
+        ik_mlp.refine(model, params, task, X, o, steps=1, repair=-1)
+    with pytest.raises(ValueError, match="repair_pos_tol"):
+        ik_mlp.refine(model, params, task, X, o, steps=1, repair=2, repair_pos_tol=0.0)
+    with pytest.raises(ValueError, match="X must be"):
+        ik_mlp.target_pose(task, X, o[:, :2])
+
+
+# the repair's own jg.ik compiles (~12 s each beside another test worker)
+@pytest.mark.slow
+def test_refine_repair_solves_the_worst_and_keeps_batch_axes(task, data):
+    """refine(repair=cap): the cap worst targets above tolerance are solved again, the others
+    keep their k-step result; the batch axes given come back."""
+    _, X, o = data
+    model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
+    params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
+    X, o = X[:48], o[:48]
+    r = ik_mlp.refine(model, params, task, X, o, steps=2, candidates="all")
     # repair: the `cap` worst targets still above tolerance are solved again by jg.ik's
     # multi-seed LM (an untrained network leaves nearly all of them above it after 2 steps);
     # every other target keeps its 2-step result
@@ -268,22 +293,7 @@ def test_target_pose_and_refine(task, data):
     np.testing.assert_allclose(T_hat[:, :3, 3], np.asarray(X)[fixed], atol=1e-4)
     cos = np.sum(T_hat[:, :3, 2] * np.asarray(o)[fixed], axis=-1)
     assert np.all(cos > np.cos(1e-3))
-    with pytest.raises(ValueError, match="repair must be"):
-        ik_mlp.refine(model, params, task, X, o, steps=1, repair=-1)
-    with pytest.raises(ValueError, match="repair_pos_tol"):
-        ik_mlp.refine(model, params, task, X, o, steps=1, repair=2, repair_pos_tol=0.0)
-    with pytest.raises(ValueError, match="X must be"):
-        ik_mlp.target_pose(task, X, o[:, :2])
-
-
-# another compile of the repair path (~10 s), for another batch shape
-@pytest.mark.slow
-def test_refine_keeps_batch_axes(task, data):
-    """refine with repair returns the batch axes it was given."""
-    _, X, o = data
-    model = IKMLP(n_out=4, depth=2, width=16, hypotheses=3)
-    params = model.init(jax.random.key(2), jnp.zeros((1, 6)))
     r2d = ik_mlp.refine(
-        model, params, task, X[:48].reshape(6, 8, 3), o[:48].reshape(6, 8, 3), steps=2, repair=6
+        model, params, task, X.reshape(6, 8, 3), o.reshape(6, 8, 3), steps=2, repair=6
     )
     assert r2d.q.shape == (6, 8, 6) and np.all(np.isfinite(np.asarray(r2d.q)))

@@ -31,6 +31,7 @@ rows of W.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import partial, reduce
 from typing import NamedTuple
@@ -183,17 +184,13 @@ class _LM:
             ok=ok,
         )
         q0 = self.kronecker(tgt, tgt.u0, jnp.zeros((S,), dtype))
-        if q_init is None and opts.posture:  # seed 0 starts at the rest configuration
-            q_init = q_rest
-        if q_init is not None:  # seed 0 starts at the user's guess
-            seed0 = jnp.arange(S) == 0
-            # a non-finite guess is ignored (that seed stays random)
-            q0 = tuple(
-                jnp.where(seed0 & jnp.isfinite(q_init[i]), q_init[i], q0[i])
-                if opts.free[i]
-                else q0[i]
-                for i in range(n)
-            )
+        # seed 0 starts at the user's guess (or the rest configuration, given by ik() then); a
+        # non-finite guess (NaN: none given) is ignored, that seed stays random
+        seed0 = jnp.arange(S) == 0
+        q0 = tuple(
+            jnp.where(seed0 & jnp.isfinite(q_init[i]), q_init[i], q0[i]) if opts.free[i] else q0[i]
+            for i in range(n)
+        )
         q0 = tuple(jnp.broadcast_to(jnp.clip(v, lo[i], hi[i]), (S,)) for i, v in enumerate(q0))
         e0 = jax.vmap(lambda q: self.weighted_error(tgt, walk(self.chain, q)))(q0)
         cost0 = sum(v * v for v in e0)
@@ -314,7 +311,7 @@ def _ik_kernel(chain, T_target, q_init, q_fixed, q_rest, key, tols, max_iters, o
     B = T_flat.shape[0]
     keys = jax.random.split(key, B)
     q_fixed_flat = jnp.broadcast_to(q_fixed, batch + (n,)).reshape(B, n)
-    q_init_flat = None if q_init is None else jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
+    q_init_flat = jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n)
     q_rest_flat = jnp.broadcast_to(q_rest, batch + (n,)).reshape(B, n)
     lm = _LM(chain, tols, opts)
     tgts, lanes = jax.vmap(lm.prepare)(T_flat, keys, q_fixed_flat, q_init_flat, q_rest_flat)
@@ -379,7 +376,8 @@ def ik(
       num_seeds: starting configurations per target, run in parallel (None: 8, or 16 for a
         chain of more than six joints, whose redundancy needs more starts).
       max_iters: LM iterations at most (an int, or a traced integer: changing it never
-        recompiles).
+        recompiles; nor do new tolerances or targets, or another batch shape of as many
+        targets).
       pos_tol, rot_tol: success tolerances [m], [rad] (defaults 0.1 mm, 0.001 rad).
       position_only: ignore the orientation of the target.
       orientation_axis: 0, 1 or 2: match only that axis (x, y, z) of the target's rotation, e.g.
@@ -482,6 +480,26 @@ def ik(
             (posture_weight, "posture_weight"),
         )
     ]
-    return _ik_kernel(
-        chain, T_target, q_init, q_fixed, q_rest_arr, key, tuple(scalars), iters, opts=opts
+    # The kernel sees one flat batch and always a guess (NaN where none was given: ignored),
+    # so that every batch shape of B targets, with or without q_init, shares one compiled kernel.
+    B = math.prod(batch)
+
+    def flat(x):
+        if x.shape == (n,):
+            return x
+        return jnp.broadcast_to(x, batch + (n,)).reshape(B, n)
+
+    if q_init is None:  # with a rest configuration, seed 0 starts there
+        q_init = q_rest_arr if q_rest is not None else jnp.full((n,), jnp.nan, dtype)
+    res = _ik_kernel(
+        chain,
+        T_target.reshape((B, 4, 4)),
+        jnp.broadcast_to(q_init, batch + (n,)).reshape(B, n),
+        flat(q_fixed),
+        flat(q_rest_arr),
+        key,
+        tuple(scalars),
+        iters,
+        opts=opts,
     )
+    return jax.tree.map(lambda x: x.reshape(batch + x.shape[1:]), res)
