@@ -44,6 +44,7 @@ nav:
   - Action learning (paper A): action-learning.md
   - RL baseline: rl-baseline.md
   - Scale-out (several devices): scale-out.md
+  - Sweeps (grid, optuna, Ray Tune): sweeps.md
   - Benchmarks: benchmarks.md
   - Reproducibility: reproducibility.md
   - Running on a GPU: gpu.md

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The project's GPU measurements, on any machine with a CUDA GPU, in one go: the kinematics
 # benchmark with its anchors and the IK bar, the kernels' timing breakdowns, the grasp
-# benchmark, the improved IK MLP runs and the RL baseline. Each step writes into OUT (default
-# out/gpu); a step that fails is reported and the next one runs.
+# benchmark, K IK-MLP trainings at once, device scaling, the RL cell's env steps/s, the
+# improved IK MLP runs and the RL baseline. Each step writes into OUT (default out/gpu); a step
+# that fails is reported and the next one runs.
 #
 #   python3 -m venv .venv && . .venv/bin/activate
 #   pip install -c constraints.txt -e . "jax[cuda12]==0.10.2"   # or the jax your CUDA needs
@@ -35,6 +36,11 @@ step fk_pallas_scalar jaxgrasp bench fk-pallas --qload scalar --out "$out/fk_pal
 step fk_pallas_tile jaxgrasp bench fk-pallas --qload tile --out "$out/fk_pallas_tile.json"
 step bench_grasp jaxgrasp bench grasp --trial-batch 8192 --out "$out/bench_grasp.json"
 step grasp_breakdown jaxgrasp bench grasp-breakdown --out "$out/grasp_breakdown.json"
+step bench_train_many jaxgrasp bench train-many --no-progress --out "$out/bench_train_many.json"
+step bench_scaling jaxgrasp bench scaling --devices 1,2,4,8 --no-progress \
+  --out "$out/bench_scaling.json"  # device counts beyond the machine's GPUs are reported, skipped
+step bench_rl_env jaxgrasp bench rl-env --num-envs 2048,8192,32768 --no-progress \
+  --out "$out/bench_rl_env.json"
 for cfg in ik_mlp_improved ik_mlp_6joint_improved; do
   step "$cfg" jaxgrasp reproduce ik-mlp --config "configs/$cfg.yaml" --no-progress --out "$out/$cfg"
 done

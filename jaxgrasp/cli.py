@@ -1,4 +1,4 @@
-"""The ``jaxgrasp`` command: ``info``, ``reproduce`` and ``bench``.
+"""The ``jaxgrasp`` command: ``info``, ``reproduce``, ``sweep`` and ``bench``.
 
 Thin by design: argument parsing here, the work in library modules that tests import.
 """
@@ -152,6 +152,59 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from jaxgrasp import sweep
+    from jaxgrasp.experiments import REPRODUCTIONS
+
+    try:
+        if args.config.endswith((".yaml", ".yml")) or Path(args.config).is_file():
+            kw = sweep.load_spec_file(args.config)
+        elif args.config in REPRODUCTIONS:
+            kw = {"reproduction": args.config}
+        else:
+            raise ValueError(
+                f"CONFIG must be a sweep YAML file or one of {list(REPRODUCTIONS)}, "
+                f"got {args.config!r}"
+            )
+        axes = {a.key: a for a in kw.get("axes", ())}
+        axes.update({a.key: a for a in map(sweep.parse_axis, args.grid or [])})
+        kw["axes"] = tuple(axes.values())
+        kw["fixed"] = tuple(kw.get("fixed", ())) + tuple(args.set or [])
+        for name in ("metric", "mode", "search", "trials", "seed"):
+            if getattr(args, name) is not None:
+                kw[name] = getattr(args, name)
+        if args.quick:
+            kw["quick"] = True
+        spec = sweep.SweepSpec(**kw)
+        out = args.out or f"out/sweep-{spec.reproduction}"
+        result = sweep.run(
+            spec,
+            out,
+            backend=args.backend,
+            progress=not args.no_progress,
+            ray_address=args.ray_address,
+            max_concurrent=args.max_concurrent,
+        )
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    keys = [a.key for a in spec.axes]
+    print(f"\n{len(result['trials'])} trials; metric: {result['metric']} ({spec.mode})")
+    for r in result["trials"]:
+        setting = ", ".join(f"{k}={r['overrides'][k]}" for k in keys)
+        value = "n/a" if r["value"] is None else f"{r['value']:.4g} {r['unit']}"
+        print(f"  {setting}: {value}")
+    if result["best"] is not None:
+        best = ", ".join(f"{k}={result['best']['overrides'][k]}" for k in keys)
+        print(f"best: {best} ({result['best']['value']:.4g})")
+    for e in result["errors"]:
+        print(f"error in trial {e['overrides']}: {e['error']}", file=sys.stderr)
+    print(f"wrote {out}/sweep.csv, {out}/sweep.json, {out}/sweep.png")
+    return 1 if result["errors"] else 0
+
+
 def _bench_grasp(args: argparse.Namespace) -> int:
     from jaxgrasp.bench import grasp as bg
     from jaxgrasp.io import write_json_atomic
@@ -165,6 +218,51 @@ def _bench_grasp(args: argparse.Namespace) -> int:
         kwargs["trial_batch"] = args.trial_batch
     result = bg.run(**kwargs)
     print(bg.format_table(result))
+    write_json_atomic(result, args.out)
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+def _bench_train_many(args: argparse.Namespace) -> int:
+    from jaxgrasp.bench import train_many
+    from jaxgrasp.io import write_json_atomic
+
+    result = train_many.run(ks=args.ks, repeats=args.repeats, progress=not args.no_progress)
+    print(train_many.format_table(result))
+    write_json_atomic(result, args.out)
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+def _bench_scaling(args: argparse.Namespace) -> int:
+    from jaxgrasp.bench import scaling
+    from jaxgrasp.io import write_json_atomic
+
+    try:
+        result = scaling.run(
+            devices=args.devices,
+            repeats=args.repeats,
+            workloads=tuple(w.strip() for w in args.workloads.split(",")),
+            progress=not args.no_progress,
+        )
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(scaling.format_table(result))
+    write_json_atomic(result, args.out)
+    print(f"\nwrote {args.out}")
+    return 0 if not result["failed"] else 1
+
+
+def _bench_rl_env(args: argparse.Namespace) -> int:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from jaxgrasp.bench import rl
+    from jaxgrasp.io import write_json_atomic
+
+    result = rl.run(args.num_envs, args.unroll, args.repeats, progress=not args.no_progress)
+    print(rl.format_table(result))
     write_json_atomic(result, args.out)
     print(f"\nwrote {args.out}")
     return 0
@@ -233,6 +331,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_rep.add_argument("--no-progress", action="store_true", help="no progress bars")
     p_rep.set_defaults(func=_reproduce)
+    p_sw = sub.add_parser(
+        "sweep",
+        help="sweep a reproduction's config keys (grid or optuna; here or on Ray Tune)",
+        description="Each trial is `jaxgrasp reproduce NAME` with --set overrides, in "
+        "OUT/trials/<id>/; OUT/sweep.csv, sweep.json and sweep.png hold the results. The same "
+        "command again resumes: finished trials are not rerun.",
+    )
+    p_sw.add_argument(
+        "config", metavar="CONFIG", help="a reproduction's name, or a sweep YAML (configs/sweep_*)"
+    )
+    p_sw.add_argument(
+        "--grid",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="a swept key and its values (repeatable; KEY=LOW:HIGH or KEY=log:LOW:HIGH: a float "
+        "range, with --search optuna)",
+    )
+    p_sw.add_argument(
+        "--metric", help="the results row to compare (its name or a unique part; default the first)"
+    )
+    p_sw.add_argument("--mode", choices=("max", "min"), help="which way is better (default max)")
+    p_sw.add_argument("--search", choices=("grid", "optuna"), help="default grid")
+    p_sw.add_argument("--trials", type=_positive_int, help="trials of an optuna search")
+    p_sw.add_argument("--seed", type=int, help="optuna's sampler seed (default 0)")
+    p_sw.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="a fixed override of every trial"
+    )
+    p_sw.add_argument("--quick", action="store_true", help="trials from the quick setting")
+    p_sw.add_argument("--backend", choices=("local", "ray"), default="local", help="default local")
+    p_sw.add_argument("--ray-address", help="an existing Ray cluster (default: start one here)")
+    p_sw.add_argument(
+        "--max-concurrent", type=_positive_int, help="trials at once on Ray (default: resources)"
+    )
+    p_sw.add_argument("--out", help="the sweep's folder (default out/sweep-NAME)")
+    p_sw.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p_sw.set_defaults(func=_sweep)
     p_bench = sub.add_parser("bench", help="benchmarks against anchor libraries (table + JSON)")
     bench_sub = p_bench.add_subparsers(dest="benchmark", required=True)
     p_kin = bench_sub.add_parser(
@@ -292,6 +426,47 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_gr.add_argument("--out", default="out/bench_grasp.json", help="JSON output path")
     p_gr.set_defaults(func=_bench_grasp)
+    p_tm = bench_sub.add_parser(
+        "train-many",
+        help="K IK-MLP trainings at once (vmap) against K one after another, one device",
+    )
+    p_tm.add_argument(
+        "--ks", type=_parse_batches, default=(1, 2, 4, 8, 16), help="K values (default 1,2,4,8,16)"
+    )
+    p_tm.add_argument("--repeats", type=_positive_int, default=5, help="timed epochs per case")
+    p_tm.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p_tm.add_argument("--out", default="out/bench_train_many.json", help="JSON output path")
+    p_tm.set_defaults(func=_bench_train_many)
+    p_sc = bench_sub.add_parser(
+        "scaling",
+        help="FK, IK, grasp trials and IK-MLP training against the number of devices",
+    )
+    p_sc.add_argument(
+        "--devices", type=_parse_batches, default=(1, 2, 4), help="device counts (default 1,2,4)"
+    )
+    p_sc.add_argument(
+        "--workloads",
+        default="fk,ik,grasp_trials,ik_mlp_train",
+        help="comma-separated, of fk,ik,grasp_trials,ik_mlp_train (default all)",
+    )
+    p_sc.add_argument("--repeats", type=_positive_int, default=3, help="timed runs per case")
+    p_sc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p_sc.add_argument("--out", default="out/bench_scaling.json", help="JSON output path")
+    p_sc.set_defaults(func=_bench_scaling)
+    p_rl = bench_sub.add_parser(
+        "rl-env", help="env steps/s of the RL baseline's MJX cell against parallel environments"
+    )
+    p_rl.add_argument(
+        "--num-envs",
+        type=_parse_batches,
+        default=(2048, 8192, 32768),
+        help="environment counts (default 2048,8192,32768)",
+    )
+    p_rl.add_argument("--unroll", type=_positive_int, default=10, help="env steps per timing")
+    p_rl.add_argument("--repeats", type=_positive_int, default=3, help="timed unrolls per case")
+    p_rl.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p_rl.add_argument("--out", default="out/bench_rl_env.json", help="JSON output path")
+    p_rl.set_defaults(func=_bench_rl_env)
     # timing diagnostics (for a GPU): where the time of the kernels goes
     p_fkb = bench_sub.add_parser(
         "fk-breakdown", help="fk / jacobian: compute and assembly kernels timed apart (GPU)"

@@ -8,9 +8,10 @@
 # # Sweeping action learning's pass grade and indicator weights (paper A)
 # Success with action learning (cycle limit 3) in the same simulated cluttered trays, for a
 # range of pass grades beta_p (paper A uses 60 and 70) and for a few weightings of the eight
-# indicators. Only library calls: `jaxgrasp.experiments.action_learning.sweep`. Each point is
-# real episodes (render, detect, localise, push, grasp in MuJoCo): raise EPISODES for tighter
-# intervals (about 3 s per episode on the 2-core CPU).
+# indicators, through `jaxgrasp.sweep` (each trial is `jaxgrasp reproduce action-learning` with
+# the overrides; `backend="ray"` runs them on Ray Tune). Each trial is real episodes (render,
+# detect, localise, push, grasp in MuJoCo), with and without action learning: raise EPISODES for
+# tighter intervals (about 3 s per episode and condition on the 2-core CPU).
 
 # %%
 import os
@@ -20,20 +21,32 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from jaxgrasp import config
-from jaxgrasp.experiments import CONFIG_DIR
-from jaxgrasp.experiments import action_learning as exp
+from jaxgrasp import sweep
 from jaxgrasp.learning import action_learning as al
 
 EPISODES = int(os.environ.get("JAXGRASP_SWEEP_EPISODES", "20"))
-base = config.load(CONFIG_DIR / "action_learning.yaml", exp.Config, [])
+RATE = "success rate with action learning, cycle limit 3"
+fixed = (f"n_episodes={EPISODES}", "cycle_limits=[3]", "ablation=false", "workers=1")
+
+
+def rate_and_ci(record):
+    """(rate, (low, high)) of a trial: its metric and the 95% interval rows beside it."""
+    rows = {r["metric"]: r["ours"] for r in record["rows"]}
+    ci = (rows["  95% CI low (with, limit 3)"], rows["  95% CI high (with, limit 3)"])
+    return record["value"], ci
+
+
 beta_ps = [0.0, 60.0, 70.0, 85.0]
-by_beta = exp.sweep(base, "beta_p", beta_ps, n_episodes=EPISODES)
-for r in by_beta:
-    print(
-        f"beta_p = {r['value']:g}: success {r['rate']:.2f} (95% CI {r['ci95'][0]:.2f}-"
-        f"{r['ci95'][1]:.2f}), {r['grasps']:.2f} grasps per episode"
-    )
+spec = sweep.SweepSpec(
+    "action-learning",
+    axes=(sweep.parse_axis("beta_p=" + ",".join(map(str, beta_ps))),),
+    metric=RATE,
+    mode="max",
+    fixed=fixed,
+)
+by_beta = [rate_and_ci(r) for r in sweep.run(spec, "out/action_learning_beta")["trials"]]
+for b, (rate, ci) in zip(beta_ps, by_beta, strict=True):
+    print(f"beta_p = {b:g}: success {rate:.2f} (95% CI {ci[0]:.2f}-{ci[1]:.2f})")
 
 # %%
 weightings = {
@@ -41,21 +54,30 @@ weightings = {
     "equal": dict.fromkeys(al.INDICATORS, 1.0),
     "clutter heavy": {**dict.fromkeys(al.INDICATORS, 5.0), "obstacle_clearance": 65.0},
 }
-by_w = exp.sweep(base, "weights", list(weightings.values()), n_episodes=EPISODES)
-for name, r in zip(weightings, by_w, strict=True):
-    print(f"weights {name}: success {r['rate']:.2f}, {r['grasps']:.2f} grasps per episode")
+as_yaml = ["{" + ", ".join(f"{k}: {v}" for k, v in w.items()) + "}" for w in weightings.values()]
+spec_w = sweep.SweepSpec(
+    "action-learning",
+    axes=(sweep.parse_axis("weights=" + ",".join(as_yaml)),),
+    metric=RATE,
+    mode="max",
+    fixed=fixed,
+)
+by_w = [rate_and_ci(r) for r in sweep.run(spec_w, "out/action_learning_weights")["trials"]]
+for name, (rate, _) in zip(weightings, by_w, strict=True):
+    print(f"weights {name}: success {rate:.2f}")
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+rates = [r for r, _ in by_beta]
 axes[0].errorbar(
     beta_ps,
-    [r["rate"] for r in by_beta],
-    yerr=[[r["rate"] - r["ci95"][0] for r in by_beta], [r["ci95"][1] - r["rate"] for r in by_beta]],
+    rates,
+    yerr=[[r - ci[0] for r, ci in by_beta], [ci[1] - r for r, ci in by_beta]],
     fmt="o-",
 )
 axes[0].set_xlabel("pass grade beta_p")
 axes[0].set_ylabel("success rate (limit 3)")
-axes[1].bar(list(weightings), [r["rate"] for r in by_w])
+axes[1].bar(list(weightings), [r for r, _ in by_w])
 axes[1].set_ylabel("success rate (limit 3)")
 for ax in axes:
     ax.set_ylim(0, 1.02)

@@ -48,6 +48,33 @@ def toy_modified_chain(**extra) -> jg.DHChain:
     )
 
 
+# The heaviest modules first (longest-first scheduling): --dist loadfile hands whole modules to
+# whichever worker is free, in collection order, so a long module drawn last would leave the
+# other worker idle at the end of the run.
+HEAVIEST_FIRST = (
+    "test_ik_mlp.py",
+    "test_ik.py",
+    "test_robot_files.py",
+    "test_video_labeller.py",
+    "test_learned_detector.py",
+    "test_sweep.py",
+    "test_grasp.py",
+    "test_program.py",
+    "test_packaging.py",
+    "test_cli.py",
+    "test_graspnet.py",
+    "test_salient.py",
+    "test_jacobian.py",
+    "test_fk.py",
+    "test_notebooks.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(HEAVIEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a module
+
+
 def pytest_xdist_auto_num_workers(config):
     """Workers for `-n auto`: one per core, at most 4 (each worker is a whole JAX process with its
     own compile cache and MuJoCo renderer, so a large host would otherwise start dozens)."""

@@ -8,19 +8,22 @@ import pytest
 from jaxgrasp import cli
 
 
-def test_help_on_every_subcommand():
-    for argv in (
-        ["--help"],
-        ["info", "--help"],
-        ["bench", "--help"],
-        ["bench", "kinematics", "--help"],
-        ["bench", "grasp", "--help"],
-        ["reproduce", "--help"],
-    ):
-        out = subprocess.run(
-            [sys.executable, "-m", "jaxgrasp.cli", *argv], capture_output=True, text=True
-        )
-        assert out.returncode == 0 and "usage: jaxgrasp" in out.stdout
+def test_help_on_every_subcommand(capsys):
+    # the module runs as a program (once, in a subprocess), and every subcommand has --help
+    out = subprocess.run(
+        [sys.executable, "-m", "jaxgrasp.cli", "--help"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and "usage: jaxgrasp" in out.stdout
+    parser = cli.build_parser()
+    (sub,) = [a for a in parser._actions if a.dest == "command"]  # argparse's subparsers
+    commands = [[name] for name in sub.choices]
+    (bench_sub,) = [a for a in sub.choices["bench"]._actions if a.dest == "benchmark"]
+    commands += [["bench", name] for name in bench_sub.choices]
+    assert ["sweep"] in commands and ["bench", "scaling"] in commands
+    for argv in commands:
+        with pytest.raises(SystemExit) as e:
+            cli.main([*argv, "--help"])
+        assert e.value.code == 0 and "usage: jaxgrasp" in capsys.readouterr().out, argv
 
 
 def test_info_lists_robots(capsys):

@@ -184,6 +184,7 @@ FORBIDDEN = {
     "jaxgrasp/io.py": ("jaxgrasp.",),
     "jaxgrasp/stats.py": ("jaxgrasp.",),
     "jaxgrasp/config.py": ("jaxgrasp.",),
+    "jaxgrasp/sweep": ("jaxgrasp.cli",),
 }  # fmt: skip
 
 

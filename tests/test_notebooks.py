@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.py"))
-# the sweeps (~50 s each on 2 cores) run code the default tests cover: slow
-SLOW = {"ik_mlp_sweep.py", "action_learning_sweep.py"}
+# every notebook runs code the default tests cover (the sweeps ~50 s each on 2 cores, the
+# kinematics tour ~30 s of compiles beside another test worker): slow
+SLOW = {"ik_mlp_sweep.py", "action_learning_sweep.py", "kinematics_tour.py"}
 PARAMS = [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW else p for p in NOTEBOOKS]
 
 
@@ -27,13 +28,16 @@ def test_notebook_runs(path, monkeypatch, tmp_path):
         np.testing.assert_allclose(np.asarray(g["grad_height"]), J[2], atol=1e-5)
         assert g["rate"] >= 0.99  # targets made by fk of q inside the limits are reachable
     elif path.name == "ik_mlp_sweep.py":
-        for param, rows in g["results"].items():
-            assert [r["value"] for r in rows] == g["grid"][param]
-            assert all(r["pos_mm"]["mean"] > 0 for r in rows)
-        assert (tmp_path / "out" / "ik_mlp_sweep.png").read_bytes()[:4] == b"\x89PNG"
+        from jaxgrasp import sweep
+
+        trials = g["result"]["trials"]
+        assert [r["overrides"] for r in trials] == sweep.grid_trials(g["spec"])
+        assert all(r["value"] > 0 for r in trials)
+        assert (tmp_path / "out" / "ik_mlp_sweep" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     elif path.name == "action_learning_sweep.py":
-        assert [r["value"] for r in g["by_beta"]] == g["beta_ps"]
-        assert all(0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0 for r in g["by_beta"])
+        assert len(g["by_beta"]) == len(g["beta_ps"]) and len(g["by_w"]) == len(g["weightings"])
+        for rate, (lo, hi) in g["by_beta"] + g["by_w"]:
+            assert 0.0 <= lo <= rate <= hi <= 1.0
         assert (tmp_path / "action_learning_sweep.png").read_bytes()[:4] == b"\x89PNG"
     else:
         pytest.fail(f"{path.name}: add what this notebook must compute to this test")

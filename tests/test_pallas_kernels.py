@@ -68,6 +68,9 @@ def forced_pallas():
     jax.clear_caches()
 
 
+# ~25 s of the Pallas interpreter's compiles on 2 cores; the kernels' values against the oracle
+# stay in the default run
+@pytest.mark.slow
 def test_public_api_through_pallas_keeps_grad_and_vmap(forced_pallas):
     c = jg.robots.load("edo")
     q = jnp.asarray(random_q(c, 6, seed=6), jnp.float32)

@@ -140,7 +140,7 @@ def test_a_neighbour_resting_on_the_target_is_pushed_off_above_it_after_a_slip()
     cell.close()
 
 
-@pytest.mark.slow  # ~36 s of physics; the push and the blocked descent stay in the default run
+@pytest.mark.slow  # ~36 s of physics; the blocked descent stays in the default run
 @needs_egl
 @physics_pinned
 def test_two_neighbours_resting_on_the_target_are_pushed_off_in_turn():
@@ -174,6 +174,7 @@ def test_two_neighbours_resting_on_the_target_are_pushed_off_in_turn():
     cell.close()
 
 
+@pytest.mark.slow  # ~40 s of physics beside another test worker
 @needs_egl
 def test_a_target_dropped_in_the_carry_is_found_by_the_slip_search():
     """A target on the table between the tray and the bin (where a carry drops it) is outside

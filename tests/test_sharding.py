@@ -68,3 +68,21 @@ def test_helpers_on_one_device():
         sharding.unpad(x, 0)
     with pytest.raises(ValueError, match="leading"):
         sharding.shard_batch({"a": np.zeros(2), "b": np.float32(1.0)}, mesh)
+
+
+def test_bench_scaling_runs_each_device_count_in_its_process():
+    """`jaxgrasp bench scaling` on 1 and 2 simulated devices (FK only): a row per count with the
+    ideal line N x one device's, and the one-device comparison with the plain call."""
+    from jaxgrasp.bench import scaling
+
+    r = scaling.run(devices=(1, 2), repeats=1, workloads=("fk",), progress=False)
+    assert not r["failed"], r["failed"]
+    assert [(row["workload"], row["devices"]) for row in r["rows"]] == [("fk", 1), ("fk", 2)]
+    one, two = r["rows"]
+    assert one["ideal_per_s"] == one["per_s"] and two["ideal_per_s"] == 2 * one["per_s"]
+    assert all(row["per_s"] > 0 and row["batch"] == scaling.SIZES["fk"][0] for row in r["rows"])
+    g = r["single_device_regression"]["fk"]
+    assert g["ratio"] == g["sharded_per_s"] / g["plain_per_s"]
+    assert "simulated CPU devices" in r["device"] and "| fk | 2 |" in scaling.format_table(r)
+    with pytest.raises(ValueError, match="workloads must be among"):
+        scaling.run(workloads=("pose",))

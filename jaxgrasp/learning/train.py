@@ -14,6 +14,8 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -68,9 +70,90 @@ class TrainResult:
     resumed_from_epoch: int
 
 
+def adam_cosine(learning_rate, final_lr_fraction, decay_steps) -> optax.GradientTransformation:
+    """Adam whose step size decays along a cosine from ``learning_rate`` to
+    ``final_lr_fraction * learning_rate`` over ``decay_steps`` steps, then stays there
+    (``optax.cosine_decay_schedule``'s formula, written out so that all three may be traced
+    arrays: ``optax.inject_hyperparams`` keeps them in the optimiser state)."""
+
+    def schedule(count):
+        count = jnp.minimum(count, decay_steps)
+        cosine = 0.5 * (1 + jnp.cos(jnp.pi * count / decay_steps))
+        return learning_rate * ((1 - final_lr_fraction) * cosine + final_lr_fraction)
+
+    return optax.adam(schedule)
+
+
+def optimizer(settings: TrainSettings, steps_per_epoch: int) -> optax.GradientTransformation:
+    """The trainer's optimiser: ``adam_cosine`` with its hyperparameters injected (arrays in
+    the optimiser state, so trainings that differ only in them share one compiled epoch)."""
+    return optax.inject_hyperparams(adam_cosine)(
+        learning_rate=settings.learning_rate,
+        final_lr_fraction=settings.final_lr_fraction,
+        decay_steps=float(settings.epochs * steps_per_epoch),
+    )
+
+
+class EpochShape(NamedTuple):
+    """What a compiled epoch depends on besides array shapes (hashable, static under jit); the
+    learning rate and its decay are not in it: they are arrays of the optimiser state."""
+
+    batch_size: int
+    steps_per_epoch: int
+    streaming: bool
+    orientation_loss: str
+    orientation_weight: float
+
+
+def _loss(model, shape: EpochShape, task, params, X, o, w=None):
+    return ik_mlp.loss(
+        model, params, task, X, o, w, shape.orientation_loss, shape.orientation_weight
+    )
+
+
+@partial(jax.jit, static_argnames=("model", "shape", "mesh"))
+def run_epoch(model, shape: EpochShape, mesh, task, params, opt_state, key, X, o):
+    """One epoch of minibatch steps (a ``lax.scan``): (params, opt_state, mean loss). Shared by
+    every Trainer of the same model and EpochShape: another learning rate does not recompile."""
+    B = shape.batch_size
+    # the update reads the hyperparameters from opt_state; these values only build the function
+    tx = optax.inject_hyperparams(adam_cosine)(
+        learning_rate=1.0, final_lr_fraction=0.0, decay_steps=1.0
+    )
+    grad_fn = jax.value_and_grad(partial(_loss, model, shape, task))
+
+    def step(carry, k_step):
+        params, opt_state = carry
+        if shape.streaming:  # fresh poses; those outside the cube get zero weight
+            _, Xb, ob, inside = ik_mlp.sample_poses(task, k_step, 2 * B)
+            Xb, ob, wb = sharding.constrain_batch((Xb, ob, inside.astype(Xb.dtype)), mesh)
+            value, grads = grad_fn(params, Xb, ob, wb)
+        else:
+            Xb, ob = sharding.constrain_batch((X[k_step], o[k_step]), mesh)
+            value, grads = grad_fn(params, Xb, ob)
+        updates, opt_state = tx.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), value
+
+    if shape.streaming:
+        xs = jax.random.split(key, shape.steps_per_epoch)
+    else:
+        perm = jax.random.permutation(key, X.shape[0])
+        xs = perm[: shape.steps_per_epoch * B].reshape(shape.steps_per_epoch, B)
+    (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), xs)
+    return params, opt_state, jnp.mean(losses)
+
+
+@partial(jax.jit, static_argnames=("model",))
+def evaluate(model, task, params, X, o):
+    """(mean position error [mm], mean orientation error [deg]) on poses X (N, 3), o (N, k)."""
+    pos_mm, rot_deg = ik_mlp.errors(model, params, task, X, o)
+    return jnp.mean(pos_mm), jnp.mean(rot_deg)
+
+
 class Trainer:
-    """Compiles the epoch and evaluation functions once per (model, task, settings); ``fit`` can
-    then be called for several seeds without recompiling.
+    """Trains one model on one task with one TrainSettings; ``fit`` can be called for several
+    seeds, and Trainers that differ only in ``learning_rate`` / ``final_lr_fraction`` share the
+    compiled epoch (``run_epoch``).
 
     ``mesh`` (``jaxgrasp.sharding.batch_mesh()``): data-parallel training over its devices:
     parameters, optimiser state and the training set replicated, every minibatch split along
@@ -93,14 +176,14 @@ class Trainer:
                 f"batch_size {settings.batch_size} is larger than the training set ({n_train})"
             )
         self.steps_per_epoch = steps
-        schedule = optax.cosine_decay_schedule(
-            settings.learning_rate,
-            decay_steps=settings.epochs * steps,
-            alpha=settings.final_lr_fraction,
+        self.shape = EpochShape(
+            settings.batch_size,
+            steps,
+            settings.streaming,
+            settings.orientation_loss,
+            float(settings.orientation_weight),
         )
-        self.tx = optax.adam(schedule)
-        self._epoch = jax.jit(self._epoch_impl)
-        self._eval = jax.jit(self._eval_impl)
+        self.tx = optimizer(settings, steps)
 
     def init_state(self, seed: int) -> dict:
         x0 = jnp.zeros((1, self.task.n_inputs), self.task.q_fixed.dtype)
@@ -113,44 +196,11 @@ class Trainer:
             "history": {name: jnp.zeros((E,), jnp.float32) for name in HISTORY_COLUMNS},
         }
 
-    def _loss(self, params, X, o, w=None):
-        return ik_mlp.loss(
-            self.model,
-            params,
-            self.task,
-            X,
-            o,
-            w,
-            self.s.orientation_loss,
-            self.s.orientation_weight,
-        )
+    def _epoch(self, params, opt_state, key, X, o):
+        return run_epoch(self.model, self.shape, self.mesh, self.task, params, opt_state, key, X, o)
 
-    def _epoch_impl(self, params, opt_state, key, X, o):
-        B = self.s.batch_size
-
-        def step(carry, k_step):
-            params, opt_state = carry
-            if self.s.streaming:  # fresh poses; those outside the cube get zero weight
-                _, Xb, ob, inside = ik_mlp.sample_poses(self.task, k_step, 2 * B)
-                Xb, ob, wb = sharding.constrain_batch((Xb, ob, inside.astype(Xb.dtype)), self.mesh)
-                value, grads = jax.value_and_grad(self._loss)(params, Xb, ob, wb)
-            else:
-                Xb, ob = sharding.constrain_batch((X[k_step], o[k_step]), self.mesh)
-                value, grads = jax.value_and_grad(self._loss)(params, Xb, ob)
-            updates, opt_state = self.tx.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), value
-
-        if self.s.streaming:
-            xs = jax.random.split(key, self.steps_per_epoch)
-        else:
-            perm = jax.random.permutation(key, X.shape[0])
-            xs = perm[: self.steps_per_epoch * B].reshape(self.steps_per_epoch, B)
-        (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), xs)
-        return params, opt_state, jnp.mean(losses)
-
-    def _eval_impl(self, params, X, o):
-        pos_mm, rot_deg = ik_mlp.errors(self.model, params, self.task, X, o)
-        return jnp.mean(pos_mm), jnp.mean(rot_deg)
+    def _eval(self, params, X, o):
+        return evaluate(self.model, self.task, params, X, o)
 
     def fit(
         self,
