@@ -98,15 +98,26 @@ def test_detect_returns_detections_in_pixels():
         ld.LearnedDetector(spec, variables, ["a"])
     batch = det.detect_batch(np.stack([rgb, rgb[::-1]]))
     assert len(batch) == 2 and [d.bbox for d in batch[0]] == [d.bbox for d in out]
-    # the same detections with each detection's outline inside its box
+    with pytest.raises(ValueError, match="masks"):
+        ld.LearnedDetector(spec, variables, ["a", "b"], masks="outline")
+
+
+# another detector instance compiles its forward again (~10 s beside another worker)
+@pytest.mark.slow
+def test_grabcut_masks_lie_inside_their_boxes():
+    """The same detections with each detection's outline inside its box."""
+    model = ssd.SSD(num_classes=2, width=4)
+    variables = jax.jit(model.init)(jax.random.key(0), np.zeros((1, 64, 64, 3), np.float32))
+    spec = ssd.SSDSpec(model, 64)
+    det = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5)
+    rgb = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    out = det.detect(rgb)
     cut = ld.LearnedDetector(spec, variables, ["a", "b"], score_threshold=0.0, max_out=5,
                              masks="grabcut")  # fmt: skip
     for d, c in zip(out, cut.detect(rgb), strict=True):
         x, y, w, h = d.bbox
         assert c.bbox == d.bbox and c.mask.shape == (480, 640)
         assert 0 < c.mask.sum() <= w * h + 16 * (w + h + 32)  # the box grown by the margin
-    with pytest.raises(ValueError, match="masks"):
-        ld.LearnedDetector(spec, variables, ["a", "b"], masks="outline")
 
 
 def test_a_saved_detector_loads_and_detects_the_same(tmp_path):

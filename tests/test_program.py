@@ -171,15 +171,21 @@ def test_unreachable_pose_is_refused_before_moving():
     far = _program(place=(0.0, -1.2))  # 2.05 m in front of the base: reach is 1.42 m
     with pytest.raises(X.UnreachableError, match="step 3 .*on the MoveL's branch"):
         X.plan(far, 0.0)  # step 3 is a MoveL
-    move_j = dataclasses.replace(far.steps[2], instruction="MoveJ")
-    far_j = dataclasses.replace(far, steps=(*far.steps[:2], move_j, *far.steps[3:]))
-    with pytest.raises(X.UnreachableError, match="step 3 .*out of the FANUC's reach"):
-        X.plan(far_j, 0.0)
     behind = _program(place=(0.0, 1.6))  # reachable, but not on a straight line from the pick
     with pytest.raises(X.UnreachableError, match="step 3 .*branch"):
         X.plan(behind, 0.0)
     with pytest.raises(ValueError, match="grasp_yaw_rad"):
         X.plan(_program(), float("nan"))
+
+
+# the MoveJ's retry from random starts compiles its own solver (~15 s beside another worker)
+@pytest.mark.slow
+def test_unreachable_movej_pose_is_refused_after_random_starts():
+    far = _program(place=(0.0, -1.2))
+    move_j = dataclasses.replace(far.steps[2], instruction="MoveJ")
+    far_j = dataclasses.replace(far, steps=(*far.steps[:2], move_j, *far.steps[3:]))
+    with pytest.raises(X.UnreachableError, match="step 3 .*out of the FANUC's reach"):
+        X.plan(far_j, 0.0)
 
 
 @pytest.mark.slow
