@@ -10,9 +10,6 @@ the same steps plus its networks and updates. Warm-up (compile) excluded, median
 
 from __future__ import annotations
 
-import statistics
-import time
-
 
 def run(
     num_envs: tuple[int, ...] = (2048, 8192, 32768),
@@ -26,6 +23,7 @@ def run(
     import jax.numpy as jnp
     from tqdm.auto import tqdm
 
+    from jaxgrasp.bench.kinematics import median_seconds_jax
     from jaxgrasp.io import versions
     from jaxgrasp.sim import clutter_env
 
@@ -50,13 +48,7 @@ def run(
         try:
             state = reset(jax.random.split(jax.random.key(0), n))
             key = jax.random.key(1)
-            jax.block_until_ready(rollout(state, key))  # compile
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                jax.block_until_ready(rollout(state, key))
-                times.append(time.perf_counter() - t0)
-            t = statistics.median(times)
+            t = median_seconds_jax(rollout, state, key, repeats=repeats, min_seconds=0.0)
             out = rollout(state, key)
         except Exception as err:  # out of memory at a large count: reported, the rest go on  # noqa: BLE001
             rows.append({"num_envs": int(n), "error": f"{type(err).__name__}: {str(err)[:300]}"})

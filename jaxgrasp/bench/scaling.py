@@ -18,10 +18,8 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import subprocess
 import sys
-import time
 
 # total batch per workload: (CPU, GPU)
 SIZES = {"fk": (2**17, 2**22), "ik": (2**12, 2**18), "grasp_trials": (16, 4096),
@@ -31,15 +29,10 @@ UNITS = {"fk": "poses/s", "ik": "solves/s", "grasp_trials": "trials/s",
 
 
 def _median_seconds(fn, repeats: int) -> float:
-    import jax
+    # one warm-up (compile), then the median of ``repeats`` synchronised calls
+    from jaxgrasp.bench.kinematics import median_seconds_jax
 
-    jax.block_until_ready(fn())  # compile
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return median_seconds_jax(fn, repeats=repeats, min_seconds=0.0)
 
 
 def measure(repeats: int = 3, workloads: tuple[str, ...] = tuple(SIZES)) -> dict:

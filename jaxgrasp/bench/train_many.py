@@ -11,8 +11,6 @@ compiled epoch every Trainer of this shape shares), at once = one epoch of K sta
 from __future__ import annotations
 
 import dataclasses
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
@@ -21,13 +19,10 @@ import jaxgrasp as jg
 
 
 def _median_seconds(fn, repeats: int) -> float:
-    jax.block_until_ready(fn())  # compile
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    # one warm-up (compile), then the median of ``repeats`` synchronised calls
+    from jaxgrasp.bench.kinematics import median_seconds_jax
+
+    return median_seconds_jax(fn, repeats=repeats, min_seconds=0.0)
 
 
 def run(
