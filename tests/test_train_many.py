@@ -103,5 +103,12 @@ def test_resume_after_kill_and_bad_settings(task, data, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"settings\[1\] differs from settings\[0\] in \['batch"):
         train_many.fit_many(MODEL, task, [BASE, dataclasses.replace(BASE, batch_size=32)],
                             [0, 0], *data, progress=False)  # fmt: skip
+    (X, o), test = data
+    with pytest.raises(ValueError, match="train poses must be finite"):
+        bad = np.asarray(X).copy()
+        bad[0, 0] = np.nan
+        train_many.fit_many(MODEL, task, settings, seeds, (bad, o), test, progress=False)
+    with pytest.raises(ValueError, match=r"test must be \(X \(N, 3\)"):
+        train_many.fit_many(MODEL, task, settings, seeds, (X, o), (X, o[:, :2]), progress=False)
     with pytest.raises(ValueError, match="as long"):
         train_many.fit_many(MODEL, task, [BASE], [0, 1], *data, progress=False)

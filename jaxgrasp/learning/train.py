@@ -150,6 +150,16 @@ def evaluate(model, task, params, X, o):
     return jnp.mean(pos_mm), jnp.mean(rot_deg)
 
 
+def check_poses(task: ik_mlp.Task, train: tuple, test: tuple) -> None:
+    """ValueError naming ``train`` or ``test`` unless each is (X (N, 3), o (N, k)), finite."""
+    k = task.n_inputs - 3
+    for name, (X, o) in (("train", train), ("test", test)):
+        if X.ndim != 2 or X.shape[1] != 3 or o.shape != X.shape[:1] + (k,):
+            raise ValueError(f"{name} must be (X (N, 3), o (N, {k})), got {X.shape}, {o.shape}")
+        if not (np.all(np.isfinite(np.asarray(X))) and np.all(np.isfinite(np.asarray(o)))):
+            raise ValueError(f"{name} poses must be finite")
+
+
 class Trainer:
     """Trains one model on one task with one TrainSettings; ``fit`` can be called for several
     seeds, and Trainers that differ only in ``learning_rate`` / ``final_lr_fraction`` share the
@@ -231,12 +241,7 @@ class Trainer:
                 start = int(state["epoch"])
         X_tr, o_tr = train
         X_te, o_te = test
-        k = self.task.n_inputs - 3
-        for name, (X, o) in (("train", train), ("test", test)):
-            if X.ndim != 2 or X.shape[1] != 3 or o.shape != X.shape[:1] + (k,):
-                raise ValueError(f"{name} must be (X (N, 3), o (N, {k})), got {X.shape}, {o.shape}")
-            if not (np.all(np.isfinite(np.asarray(X))) and np.all(np.isfinite(np.asarray(o)))):
-                raise ValueError(f"{name} poses must be finite")
+        check_poses(self.task, train, test)
         params, opt_state, history = state["params"], state["opt_state"], state["history"]
         if self.mesh is not None:
             params, opt_state, X_tr, o_tr, X_te, o_te = sharding.replicate(

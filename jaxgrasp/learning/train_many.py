@@ -31,6 +31,7 @@ from jaxgrasp.learning.train import (
     EpochShape,
     Trainer,
     TrainSettings,
+    check_poses,
     evaluate,
     run_epoch,
 )
@@ -106,6 +107,7 @@ def fit_many(
     if K < 1 or len(seeds) != K:
         raise ValueError(f"settings and seeds must be non-empty and as long, got {K}, {len(seeds)}")
     _check_compatible(settings)
+    check_poses(task, train, test)
     n_train = int(train[0].shape[0])
     trainers = [Trainer(model, task, s, n_train) for s in settings]
     shape, epochs = trainers[0].shape, settings[0].epochs
