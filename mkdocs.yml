@@ -36,6 +36,7 @@ nav:
   - Robots: robots.md
   - Bring your own robot: own-robot.md
   - IK MLP (paper D): ik-mlp.md
+  - Collaborative assembly (paper D): assembly.md
   - Perception (papers A and C): perception.md
   - Learned detection: detection.md
   - Segmentation (paper C): segmentation.md

@@ -10,6 +10,7 @@ from jaxgrasp.perception.calibration import (
 )
 from jaxgrasp.perception.camera import (
     PinholeCamera,
+    apply_homography,
     camera_to_base,
     fov_from_dfov,
     homography,
@@ -61,6 +62,7 @@ __all__ = [
     "depth_from_disparity",
     "fov_from_dfov",
     "homography",
+    "apply_homography",
     "largest_contour",
     "long_side_angle",
     "mask_in_box",

@@ -81,7 +81,9 @@ class PinholeCamera:
 
 def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
     """3x3 homography H (H[2, 2] = 1) with dst ~ H src, from >= 4 point pairs, no three of the
-    first four collinear (paper D: camera pixels -> robot table coordinates)."""
+    first four collinear (paper D: camera pixels -> robot table coordinates). Four pairs give
+    the exact map (the 8 x 8 linear system solved in float64); more are fitted by least squares
+    (OpenCV's ``findHomography``, no outlier rejection)."""
     src, dst = np.asarray(src_xy, np.float64), np.asarray(dst_xy, np.float64)
     if src.ndim != 2 or src.shape[1] != 2 or src.shape != dst.shape:
         raise ValueError(f"src_xy and dst_xy must both be (N, 2), got {src.shape}, {dst.shape}")
@@ -89,10 +91,38 @@ def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
         raise ValueError(f"homography needs at least 4 point pairs, got {src.shape[0]}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
         raise ValueError("src_xy and dst_xy must be finite")
+    for name, pts in (("src_xy", src[:4]), ("dst_xy", dst[:4])):
+        scale = np.ptp(pts, axis=0).max()
+        for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)):
+            a, b = pts[j] - pts[i], pts[k] - pts[i]
+            if not abs(a[0] * b[1] - a[1] * b[0]) > 1e-9 * max(scale, 1e-300) ** 2:
+                raise ValueError(f"{name}: three of the first four points are collinear "
+                                 f"(points {i}, {j}, {k}): no homography")  # fmt: skip
+    if src.shape[0] == 4:
+        # x' (h31 x + h32 y + 1) = h11 x + h12 y + h13, likewise for y': 8 equations, 8 unknowns
+        A, b = np.zeros((8, 8)), np.zeros(8)
+        for n, ((x, y), (u, v)) in enumerate(zip(src, dst, strict=True)):
+            A[2 * n] = [x, y, 1, 0, 0, 0, -u * x, -u * y]
+            A[2 * n + 1] = [0, 0, 0, x, y, 1, -v * x, -v * y]
+            b[2 * n], b[2 * n + 1] = u, v
+        return np.append(np.linalg.solve(A, b), 1.0).reshape(3, 3)
     H, _ = cv2.findHomography(src, dst, method=0)
     if H is None or not np.all(np.isfinite(H)):
         raise ValueError("points are degenerate (collinear): no homography")
     return H / H[2, 2]
+
+
+def apply_homography(H: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(..., 2) points -> (..., 2) points mapped by the (3, 3) homography H."""
+    H, xy = np.asarray(H, np.float64), np.asarray(xy, np.float64)
+    if H.shape != (3, 3) or not np.all(np.isfinite(H)):
+        raise ValueError(f"H must be a finite (3, 3) matrix, got shape {H.shape}")
+    if xy.shape[-1:] != (2,):
+        raise ValueError(f"xy must have shape (..., 2), got {xy.shape}")
+    h = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], -1) @ H.T
+    if np.any(np.abs(h[..., 2]) < 1e-12):
+        raise ValueError("a point maps to infinity (on the homography's horizon line)")
+    return h[..., :2] / h[..., 2:]
 
 
 def camera_to_base(p_cam: np.ndarray, chain, q, T_flange_cam: np.ndarray) -> np.ndarray:

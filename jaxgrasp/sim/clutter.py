@@ -133,20 +133,38 @@ def cell_mjcf(
             f'<geom name="bin_wall{k}" type="box" size="{nums([sx, sy, h / 2])}" '
             f'pos="{nums([bx + dx, by + dy, h / 2])}" material="bin_mat"/>'
         )
+    contact = (
+        f'condim="4" friction="{gripper.friction!r} {tors!r} 0.001"'
+        if tors > 0
+        else (f'friction="{gripper.friction!r} 0.01 0.001"')
+    )
+    body, actuators = gripper_mjcf(gripper, contact)
+    bodies.append(body)
+    xml = xml.replace("  </asset>\n", "    " + "\n    ".join(assets) + "\n  </asset>\n", 1)
+    xml = xml.replace("  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1)
+    xml = xml.replace(
+        '<default><default class="robot">',
+        # no torsional / rolling friction of their own (MuJoCo takes the larger of two geoms'):
+        # the pads' coefficient is the one a grasp has; condim-3 contacts ignore both
+        f'<default><geom friction="{cfg.friction!r} 0 0"/><default class="robot">',
+        1,
+    )
+    return xml.replace("</mujoco>", actuators + "</mujoco>")
+
+
+def gripper_mjcf(gripper: Gripper, pad_contact: str) -> tuple[str, str]:
+    """The free-floating parallel jaw: (the ``<body name="gripper">`` element, its
+    ``<actuator>`` block). Slide joints gx, gy, gz and hinge gyaw (world axes) with position
+    actuators ax, ay, az, ayaw; fingers fl, fr slide towards each other (0 = open), their
+    position actuators afl, afr squeeze beyond the contact (gain ``gripper.finger_kp``). The
+    pads' centre is the body's origin; ``pad_contact`` is the pads' contact attributes."""
     g = gripper
     px, py, pz = g.pad_half
     open_y = 0.5 * g.max_opening + py
     stroke = 0.5 * g.max_opening
-    f = cfg.friction
     fj = 'damping="5" armature="0.2"'
-    contact = (
-        f'condim="4" friction="{g.friction!r} {tors!r} 0.001"'
-        if tors > 0
-        else (f'friction="{g.friction!r} 0.01 0.001"')
-    )
-    pad = f'mass="0.02" {contact} rgba="0.5 0.5 0.55 1"'
-    bodies.append(
-        f"""<body name="gripper" pos="0 0 0" gravcomp="1">
+    pad = f'mass="0.02" {pad_contact} rgba="0.5 0.5 0.55 1"'
+    body = f"""<body name="gripper" pos="0 0 0" gravcomp="1">
       <joint name="gx" type="slide" axis="1 0 0" damping="60" armature="0.5"/>
       <joint name="gy" type="slide" axis="0 1 0" damping="60" armature="0.5"/>
       <joint name="gz" type="slide" axis="0 0 1" damping="60" armature="0.5"/>
@@ -162,7 +180,6 @@ def cell_mjcf(
         <geom name="pad_r" type="box" size="{nums(g.pad_half)}" {pad}/>
       </body>
     </body>"""
-    )
     f_max = stroke + 0.02
     actuators = f"""  <actuator>
     <position name="ax" joint="gx" kp="3000"/>
@@ -173,16 +190,7 @@ def cell_mjcf(
     <position name="afr" joint="fr" kp="{g.finger_kp!r}" ctrlrange="0 {f_max!r}"/>
   </actuator>
 """
-    xml = xml.replace("  </asset>\n", "    " + "\n    ".join(assets) + "\n  </asset>\n", 1)
-    xml = xml.replace("  </worldbody>\n", "    " + "\n    ".join(bodies) + "\n  </worldbody>\n", 1)
-    xml = xml.replace(
-        '<default><default class="robot">',
-        # no torsional / rolling friction of their own (MuJoCo takes the larger of two geoms'):
-        # the pads' coefficient is the one a grasp has; condim-3 contacts ignore both
-        f'<default><geom friction="{f!r} 0 0"/><default class="robot">',
-        1,
-    )
-    return xml.replace("</mujoco>", actuators + "</mujoco>")
+    return body, actuators
 
 
 @dataclasses.dataclass(frozen=True)

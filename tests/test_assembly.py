@@ -1,0 +1,159 @@
+"""Paper D's assembly cell: the four-point homography (exact, against a known plane map and the
+cell's camera), the tools' handle / shank geometry, joint 6 from the jaw's turn (MuJoCo's TCP
+site as the oracle), the cell's layouts and its camera (MuJoCo's render as the oracle), and a
+part grasped and handed over by exact IK (MuJoCo physics)."""
+
+import numpy as np
+import pytest
+
+import jaxgrasp as jg
+from jaxgrasp.grasp import assembly as A
+from jaxgrasp.perception.camera import apply_homography, homography
+
+
+def test_four_point_homography_is_exact():
+    H_true = np.array([[0.9, 0.1, 30.0], [-0.05, 1.1, -12.0], [1e-4, 2e-4, 1.0]])
+    src = np.array([[0, 0], [1280, 0], [1280, 720], [0, 720]], float)
+    dst = apply_homography(H_true, src)
+    H = homography(src, dst)
+    np.testing.assert_allclose(H, H_true, rtol=1e-9, atol=1e-12)
+    grid = np.stack(np.meshgrid(np.linspace(0, 1280, 9), np.linspace(0, 720, 5)), -1).reshape(-1, 2)
+    np.testing.assert_allclose(apply_homography(H, grid), apply_homography(H_true, grid),
+                               rtol=0, atol=1e-9)  # fmt: skip
+
+
+def test_homography_bad_input_is_named():
+    with pytest.raises(ValueError, match="at least 4 point pairs"):
+        homography(np.zeros((3, 2)), np.zeros((3, 2)))
+    collinear = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match="src_xy: three of the first four points are collinear"):
+        homography(collinear, np.eye(4, 2))
+    with pytest.raises(ValueError, match="dst_xy: three"):
+        homography(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), collinear)
+    with pytest.raises(ValueError, match=r"\(3, 3\)"):
+        apply_homography(np.eye(2), np.zeros((1, 2)))
+
+
+def test_tool_geometry_gives_the_known_layouts_orientation():
+    """A tool at yaw psi, its handle centred 5 cm behind its origin and its shank 5 cm ahead
+    (the screwdriver of table_scenes.PAPER_D): the jaw closes across it, at the handle."""
+    for psi in np.linspace(-np.pi, np.pi, 13):
+        axis = np.array([np.cos(psi), np.sin(psi)])
+        origin = np.array([0.38, -0.04])
+        g = A.tool_grasp(origin - 0.05 * axis, origin + 0.05 * axis, 0.022)
+        np.testing.assert_allclose(g.position_m, [*(origin - 0.05 * axis), 0.022], atol=1e-12)
+        jaw = np.array([np.cos(g.jaw_yaw_rad), np.sin(g.jaw_yaw_rad)])
+        assert abs(jaw @ axis) < 1e-12  # perpendicular to the tool
+        assert -np.pi / 2 <= g.jaw_yaw_rad < np.pi / 2
+    ring = A.rim_grasp((0.4, 0.3), 0.055, 0.02)
+    np.testing.assert_allclose(np.hypot(*ring.position_m[:2]), 0.5 - 0.055, atol=1e-12)
+    assert abs(A.half_turn(ring.jaw_yaw_rad - np.arctan2(0.3, 0.4))) < 1e-12  # radial
+    assert np.isnan(A.centre_grasp((0.4, 0.0), 0.03).jaw_yaw_rad)
+    with pytest.raises(ValueError, match="apart"):
+        A.tool_grasp((0.4, 0.0), (0.4, 0.0), 0.02)
+    with pytest.raises(ValueError, match="handle_xy"):
+        A.tool_grasp((0.4, np.nan), (0.4, 0.1), 0.02)
+
+
+def test_joint6_turns_the_jaw_and_nothing_else():
+    """MuJoCo's TCP site on the e.DO's MJCF as the oracle: joint 6 from ``joint6_for_jaw``
+    turns the jaw to the asked yaw (mod pi), keeps the TCP's position and approach axis."""
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    chain = jg.robots.load("edo")
+    rng = np.random.default_rng(0)
+    # vertical grasps (TCP z down) over the table in front of the robot
+    r, a = rng.uniform(0.34, 0.44, 16), rng.uniform(-0.7, 0.7, 16)
+    T = np.tile(np.diag([-1.0, 1.0, -1.0, 1.0]), (16, 1, 1))
+    T[:, :3, 3] = np.c_[r * np.cos(a), r * np.sin(a), rng.uniform(0.02, 0.12, 16)]
+    res = jg.ik(chain, jnp.asarray(T), key=jax.random.key(0))
+    assert bool(np.all(res.success))
+    q = np.asarray(res.q, np.float64)
+    want = rng.uniform(-3.0, 3.0, 16)
+    q6 = np.asarray(A.joint6_for_jaw(chain, q, want))
+    assert np.all((q6 >= chain.lower[5]) & (q6 <= chain.upper[5]))
+    m = jg.sim.load_model(chain)
+    d = mujoco.MjData(m)
+    site = m.site("tcp").id
+    for k in range(16):
+        d.qpos[:6] = q[k]
+        mujoco.mj_kinematics(m, d)
+        before_p, before_z = d.site_xpos[site].copy(), d.site_xmat[site].reshape(3, 3)[:, 2].copy()
+        d.qpos[5] = q6[k]
+        mujoco.mj_kinematics(m, d)
+        R = d.site_xmat[site].reshape(3, 3)
+        np.testing.assert_allclose(d.site_xpos[site], before_p, atol=1e-9)
+        np.testing.assert_allclose(R[:, 2], before_z, atol=1e-9)
+        got = np.arctan2(R[1, 1], R[0, 1])
+        assert abs(A.half_turn(got - want[k])) < 1e-6
+    assert float(A.joint6_for_jaw(chain, q[0], np.nan)) == 0.0
+    with pytest.raises(ValueError, match="6"):
+        A.joint6_for_jaw(chain, q[:, :5], want)
+
+
+def test_cell_camera_and_calibration(tmp_path):
+    """The cell's camera model against MuJoCo's render (the marks' centroids), and the
+    homography from the four marks over the whole table: exact from exact pixels, about a
+    millimetre from the rendered ones."""
+    from jaxgrasp.sim.assembly_cell import AssemblyCell
+
+    cell = AssemblyCell()
+    try:
+        cell.place({})
+        marks = np.asarray(cell.cfg.marks)
+        uv_model = cell.project(np.c_[marks, np.full(4, 0.0002)])
+        uv_render = cell.mark_pixels()
+        np.testing.assert_allclose(uv_render, uv_model, atol=0.3)
+        exact = homography(cell.project(np.c_[marks, np.zeros(4)]), marks)
+        assert cell.table_error(exact)["max_m"] < 1e-9
+        err = cell.table_error(cell.calibrate())
+        assert err["n"] > 1000 and err["max_m"] < 2e-3, err
+        assert cell.table_error(cell.calibrate(noise_px=2.0))["mean_m"] > err["mean_m"]
+    finally:
+        cell.close()
+
+
+@pytest.mark.physics_pinned  # the outcome of the MuJoCo in constraints.txt
+def test_every_part_is_grasped_and_handed_over_with_exact_ik():
+    """MuJoCo physics: each of paper D's parts, laid at a random pose, is lifted and handed
+    over when the arm reaches the grasp of grasp.assembly exactly (jg.ik, every waypoint
+    vertical, joint 6 from the jaw's yaw); with the jaw never closing, nothing is lifted."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxgrasp.sim import assembly_cell as ac
+
+    cell = ac.AssemblyCell()
+    chain = cell.chain
+    rng = np.random.default_rng(3)
+    try:
+        for name in ac.PART_NAMES:
+            r, a, yaw = rng.uniform(0.36, 0.42), rng.uniform(-0.5, 0.5), rng.uniform(-np.pi, np.pi)
+            cell.place({name: (r * np.cos(a), r * np.sin(a), yaw)})
+            g = ac.true_grasp(cell, name)
+            T = np.tile(np.diag([-1.0, 1.0, -1.0, 1.0]), (4, 1, 1))  # TCP z down
+            T[:, :3, 3] = [g.position_m + [0, 0, ac.REACH_ABOVE_M], g.position_m,
+                           g.position_m + [0, 0, ac.REACH_ABOVE_M], cell.cfg.handover]  # fmt: skip
+            q, prev = [], None
+            for T_k in T:  # each waypoint from the last: one branch, no swing between them
+                res = jg.ik(chain, jnp.asarray(T_k), key=jax.random.key(0), q_init=prev)
+                assert bool(res.success), name
+                q.append(np.asarray(res.q, np.float64))
+                prev = res.q
+            q = np.asarray(q)
+            yaw_jaw = np.where(np.isnan(g.jaw_yaw_rad), 0.0, g.jaw_yaw_rad)
+            q[:3, 5] = np.asarray(A.joint6_for_jaw(chain, q[:3], np.full(3, yaw_jaw)))
+            out = cell.grasp_and_hand_over(name, *q)
+            assert out.lifted and out.handed_over, (name, out)
+        cell.place({"sheave": (0.4, 0.0, 0.0)})
+        g = ac.true_grasp(cell, "sheave")
+        T = np.diag([-1.0, 1.0, -1.0, 1.0])
+        T[:3, 3] = g.position_m
+        q = np.asarray(jg.ik(chain, jnp.asarray(T), key=jax.random.key(0)).q, np.float64)
+        cell.step_to(q, 1.0)
+        cell.step_to(q + [0, 0.2, 0, 0, 0, 0], 1.0)  # up and away, the jaw open
+        assert abs(cell.object_pose("sheave")[2] - ac.OBJECTS[1].half_height) < 0.003
+    finally:
+        cell.close()
