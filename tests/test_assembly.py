@@ -157,3 +157,36 @@ def test_every_part_is_grasped_and_handed_over_with_exact_ik():
         assert abs(cell.object_pose("sheave")[2] - ac.OBJECTS[1].half_height) < 0.003
     finally:
         cell.close()
+
+
+def test_cell_renders_label_parts_and_leave_distractors_out():
+    """The assembly-d-distractors scene: every annotation is one of the seven classes, its box
+    holds the camera model's projection of that label's parts' centre, and the distractors in
+    the image are never annotated."""
+    from jaxgrasp.experiments import assembly_data as ad
+    from jaxgrasp.sim import assembly_cell as ac
+    from jaxgrasp.sim import detection_data as dd
+
+    renderer = dd.SCENES["assembly-d-distractors"]()
+    try:
+        assert renderer.distractors == (0, 3) and len(ad.CLASS_NAMES) == 7
+        seen_distractor = False
+        for k in range(3):
+            rgb, anns = renderer.sample(np.random.default_rng(k), dd.Randomisation(objects=(4, 5)))
+            cell = renderer.cell
+            assert rgb.shape == (720, 1280, 3)
+            seen_distractor |= any(n in cell.placed for n in ("allen_key", "wrench", "pliers"))
+            assert {a["category"] for a in anns} <= set(ad.CLASS_NAMES)
+            for name in cell.placed:
+                if name not in ac.PART_NAMES:
+                    continue
+                for label, xy in ac.part_centres_xy(cell, name).items():
+                    box = [a["bbox"] for a in anns if a["category"] == label]
+                    assert len(box) == 1, (name, label)
+                    x, y, w, h = box[0]
+                    z = 0.5 * ac.OBJECTS[cell.names.index(name)].half_height
+                    u, v = cell.project(np.array([*xy, z]))
+                    assert x - 3 <= u <= x + w + 3 and y - 3 <= v <= y + h + 3, (label, box)
+        assert seen_distractor
+    finally:
+        renderer.close()
