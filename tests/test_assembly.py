@@ -190,3 +190,47 @@ def test_cell_renders_label_parts_and_leave_distractors_out():
         assert seen_distractor
     finally:
         renderer.close()
+
+
+@pytest.mark.slow  # ~30 s: a short MLP training and the refine's compile
+def test_arm_joints_reach_a_requests_waypoints():
+    """A request's four waypoints through the IK MLP (a short training of paper D's network)
+    and ``ik_mlp.refine``: the refined TCP within 0.1 mm and 0.01 deg of every waypoint, judged
+    by MuJoCo's TCP site; joint 4 at 0, the jaw turned as asked; the MLP's own errors reported
+    as jg.fk measures them."""
+    import jax
+    import mujoco
+
+    from jaxgrasp.experiments import assembly_pipeline as ap
+    from jaxgrasp.learning import ik_mlp
+    from jaxgrasp.learning.train import Trainer, TrainSettings
+
+    chain = jg.robots.load("edo")
+    task = ik_mlp.make_task(chain, fixed_joints={3: 0.0, 5: 0.0}, orientation_axis="z")
+    model = ik_mlp.IKMLP(n_out=4)
+    _, X, o = ik_mlp.dataset(task, jax.random.key(0), 2000)
+    settings = TrainSettings(epochs=100, batch_size=250, learning_rate=3e-3)
+    params = Trainer(model, task, settings, 2000).fit(0, (X, o), (X[:200], o[:200]),
+                                                      progress=False).params  # fmt: skip
+    grasp = A.tool_grasp((0.37, 0.02), (0.43, 0.05), 0.022)
+    P, yaw = ap.waypoints(grasp, (0.0, 0.38, 0.2))
+    alone = ap.arm_joints(model, params, task, P, yaw, refine_steps=0)
+    refined = ap.arm_joints(model, params, task, P, yaw, refine_steps=5)
+    m = jg.sim.load_model(chain)
+    d = mujoco.MjData(m)
+    site = m.site("tcp").id
+    for k in range(4):
+        for joints in (alone, refined):
+            d.qpos[:6] = joints.q[k]
+            mujoco.mj_kinematics(m, d)
+            err = np.linalg.norm(d.site_xpos[site] - P[k])
+            np.testing.assert_allclose(joints.pos_err_m[k], err, atol=2e-6)
+        R = d.site_xmat[site].reshape(3, 3)  # the refined joints
+        assert refined.pos_err_m[k] < 1e-4 and np.degrees(refined.rot_err_rad[k]) < 0.01
+        assert abs(A.half_turn(np.arctan2(R[1, 1], R[0, 1]) - yaw[k])) < 1e-4
+        assert refined.q[k, 3] == 0.0
+    assert np.all(alone.pos_err_m > refined.pos_err_m)
+    with pytest.raises(ValueError, match="positions_m"):
+        ap.arm_joints(model, params, task, P[:, :2], yaw)
+    with pytest.raises(ValueError, match="paper D"):
+        ap.arm_joints(model, params, ik_mlp.make_task(chain), P, yaw)
