@@ -41,6 +41,9 @@ step bench_scaling jaxgrasp bench scaling --devices 1,2,4,8 --no-progress \
   --out "$out/bench_scaling.json"  # device counts beyond the machine's GPUs are reported, skipped
 step bench_rl_env jaxgrasp bench rl-env --num-envs 2048,8192,32768 --no-progress \
   --out "$out/bench_rl_env.json"
+# the previous cell (cylinders as convex mesh prisms, 24 pairs per group) on the same machine
+step bench_rl_env_mesh jaxgrasp bench rl-env --num-envs 8192 --no-progress \
+  --physics cylinders=mesh --physics max_geom_pairs=24 --out "$out/bench_rl_env_mesh.json"
 for cfg in ik_mlp_improved ik_mlp_6joint_improved; do
   step "$cfg" jaxgrasp reproduce ik-mlp --config "configs/$cfg.yaml" --no-progress --out "$out/$cfg"
 done

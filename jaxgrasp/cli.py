@@ -259,9 +259,17 @@ def _bench_rl_env(args: argparse.Namespace) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     from jaxgrasp.bench import rl
+    from jaxgrasp.config import with_overrides
     from jaxgrasp.io import write_json_atomic
+    from jaxgrasp.sim.clutter_env import CellPhysics
 
-    result = rl.run(args.num_envs, args.unroll, args.repeats, progress=not args.no_progress)
+    try:
+        physics = with_overrides(CellPhysics(), args.physics)
+    except (ValueError, TypeError) as err:
+        print(f"error: --physics: {err}", file=sys.stderr)
+        return 2
+    result = rl.run(args.num_envs, args.unroll, args.repeats, progress=not args.no_progress,
+                    physics=physics)  # fmt: skip
     print(rl.format_table(result))
     write_json_atomic(result, args.out)
     print(f"\nwrote {args.out}")
@@ -464,6 +472,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_rl.add_argument("--unroll", type=_positive_int, default=10, help="env steps per timing")
     p_rl.add_argument("--repeats", type=_positive_int, default=3, help="timed unrolls per case")
+    p_rl.add_argument(
+        "--physics",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a solver setting of the cell (sim.clutter_env.CellPhysics: timestep, n_frames, "
+        "iterations, ls_iterations, max_geom_pairs, max_contacts); repeatable",
+    )
     p_rl.add_argument("--no-progress", action="store_true", help="no progress bar")
     p_rl.add_argument("--out", default="out/bench_rl_env.json", help="JSON output path")
     p_rl.set_defaults(func=_bench_rl_env)

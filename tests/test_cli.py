@@ -93,6 +93,10 @@ def test_bad_arguments():
     assert cli.main(["bench", "kinematics", "--min-seconds", "-1"]) == 2
     with pytest.raises(SystemExit, match="--trial-batch"):
         cli.main(["bench", "grasp", "--trial-batch", "0"])
+    # the RL cell's settings are checked before any scene is dropped
+    assert cli.main(["bench", "rl-env", "--physics", "solver=cg"]) == 2
+    assert cli.main(["bench", "rl-env", "--physics", "max_contacts=0"]) == 2
+    assert cli.main(["bench", "rl-env", "--physics", "cylinders=capsules"]) == 2
 
 
 def _tiny_reproduce_args(out, *more):

@@ -13,24 +13,42 @@ import pytest
 from jaxgrasp.sim import clutter, clutter_env
 
 
-def test_mjx_cell_has_every_class_and_no_cylinder():
+def test_mjx_cell_has_every_class_and_no_colliding_cylinder():
     from mujoco import mjx
+    from scipy.spatial import ConvexHull
 
     m = clutter_env.mjx_cell_model()
-    types = {mujoco.mjtGeom(t) for t in m.geom_type}
+    colliding = (m.geom_contype | m.geom_conaffinity) > 0
+    types = {mujoco.mjtGeom(t) for t in m.geom_type[colliding]}
     assert mujoco.mjtGeom.mjGEOM_CYLINDER not in types  # MJX 3.17: no cylinder-box collision
+    assert mujoco.mjtGeom.mjGEOM_MESH not in types  # convex-mesh pairs: MJX's costliest
     for i in range(len(clutter.CLASS_NAMES)):
         assert m.body(f"obj{i}").id >= 0
-    # the prisms keep the attractor's size: 18 mm radius, 60 mm tall
-    g = m.geom("obj0_g0")
-    verts = m.mesh_vert[m.mesh_vertadr[g.dataid[0]] : m.mesh_vertadr[g.dataid[0]] + 32]
-    assert np.allclose(np.ptp(verts[:, 2]), 0.06, atol=1e-6)
-    assert np.allclose(np.max(np.hypot(verts[:, 0], verts[:, 1])), 0.018, atol=1e-6)
+    # the attractor (r 18 mm, 60 mm tall) keeps its cylinder for mass and inertia, colliding
+    # with nothing, and collides through spokes whose hull is the 8-gon of the same area
+    cyl = m.geom("obj0_g0")
+    assert cyl.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER and not colliding[cyl.id]
+    ref = clutter.ClutterCell().model  # the CPU cell, real cylinders
+    for name in ("obj0", "obj2"):
+        np.testing.assert_allclose(m.body(name).mass, ref.body(name).mass, rtol=1e-12)
+        np.testing.assert_allclose(m.body(name).inertia, ref.body(name).inertia, rtol=1e-9)
+    corners = []
+    for k in range(clutter_env.CYLINDER_SPOKES):
+        g = m.geom(f"obj0_g0_spoke{k}")
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, g.quat)
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        corners.append(g.pos + (signs * g.size) @ rot.reshape(3, 3).T)
+    corners = np.concatenate(corners) - cyl.pos
+    assert np.allclose(np.ptp(corners[:, 2]), 0.06, atol=1e-9)
+    hull = ConvexHull(corners[:, :2])
+    assert len(hull.vertices) == 2 * clutter_env.CYLINDER_SPOKES
+    np.testing.assert_allclose(hull.volume, np.pi * 0.018**2, rtol=1e-9)  # 2-D: the area
     d = mjx.make_data(mjx.put_model(m))
-    # point-contact pads (condim 3 only: MJX keeps MAX_CONTACTS per contact dimension)
+    # point-contact pads (condim 3 only: MJX keeps max_contacts per contact dimension)
     assert set(m.geom_condim.tolist()) == {3}
     assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
-    assert d._impl.contact.dist.shape[0] == clutter_env.MAX_CONTACTS
+    assert d._impl.contact.dist.shape[0] == clutter_env.CellPhysics().max_contacts
 
 
 def test_scene_table_is_the_cpu_cells_drop():
@@ -60,6 +78,24 @@ def test_bad_input_is_named():
         clutter_env.ClutterGraspEnv({**beam, "target": np.array([12])})
     with pytest.raises(ValueError, match="reach"):
         clutter_env.ClutterGraspEnv(clutter_env.layout_scene({"beam": (0.38, 0.0, 0.0)}), reach=0)
+    with pytest.raises(ValueError, match="iterations"):
+        clutter_env.CellPhysics(iterations=0)
+    with pytest.raises(ValueError, match="cylinders"):
+        clutter_env.CellPhysics(cylinders="capsules")
+    with pytest.raises(ValueError, match="timestep"):
+        clutter_env.CellPhysics(timestep=0.0)
+
+
+def test_mesh_cylinders_for_comparison():
+    """CellPhysics(cylinders="mesh"): the 16-sided convex prisms, corners on the circle."""
+    m = clutter_env.mjx_cell_model(physics=clutter_env.CellPhysics(cylinders="mesh"))
+    assert mujoco.mjtGeom.mjGEOM_CYLINDER not in set(m.geom_type.tolist())
+    g = m.geom("obj0_g0")
+    assert g.type[0] == mujoco.mjtGeom.mjGEOM_MESH
+    n = 2 * clutter_env.CYLINDER_MESH_SIDES
+    verts = m.mesh_vert[m.mesh_vertadr[g.dataid[0]] : m.mesh_vertadr[g.dataid[0]] + n]
+    assert np.allclose(np.ptp(verts[:, 2]), 0.06, atol=1e-6)
+    assert np.allclose(np.hypot(verts[:, 0], verts[:, 1]), 0.018, atol=1e-6)
 
 
 def test_rl_config_checks():
@@ -101,25 +137,35 @@ def test_rl_scene_cache(tmp_path):
 
 @pytest.mark.slow  # ~1.5 min of MJX compiles on 2 cores
 @pytest.mark.physics_pinned  # the outcome of the MuJoCo in constraints.txt
-def test_a_scripted_grasp_lifts_the_beam_only_with_the_jaw_closed():
+def test_a_scripted_grasp_lifts_box_and_cylinders_only_with_the_jaw_closed():
+    """The beam (a box), the upright attractor and the lying bottle (cylinders, colliding
+    through spokes): each lifted > 10 cm with the jaw closed across it, not at all open."""
     import jax
     import jax.numpy as jnp
 
-    sc = clutter_env.layout_scene({"beam": (0.38, 0.0, 0.0), "sponge": (0.38, 0.08, 0.3)})
-    sc = {k: np.concatenate([v, v]) for k, v in sc.items()}  # the same scene twice
+    layouts = [({"beam": (0.38, 0.0, 0.0), "sponge": (0.38, 0.08, 0.3)}, 0.02),
+               ({"attractor": (0.38, 0.0, 0.0), "sponge": (0.38, 0.08, 0.3)}, 0.03),
+               ({"bottle": (0.38, 0.0, 0.0), "sponge": (0.38, 0.09, 0.3)}, 0.022)]  # fmt: skip
+    tables = [clutter_env.layout_scene(poses) for poses, _ in layouts]
+    # each scene twice: closed, then open
+    sc = {k: np.concatenate([t[k] for t in tables for _ in range(2)]) for k in tables[0]}
     env = clutter_env.ClutterGraspEnv(sc)
-    s = jax.jit(jax.vmap(env.reset_to))(jnp.arange(2))
+    s = jax.jit(jax.vmap(env.reset_to))(jnp.arange(2 * len(layouts)))
     step = jax.jit(jax.vmap(env.step))
     lo, hi = clutter_env.Z_RANGE
-    z_grasp = -1 + 2 * (0.02 - lo) / (hi - lo)  # pads' centre 2 cm above the tray bottom
+    # the pads' centre at the given height above the tray bottom
+    z_grasp = jnp.repeat(jnp.array([-1 + 2 * (z - lo) / (hi - lo) for _, z in layouts]), 2)
+    closes = jnp.tile(jnp.array([1.0, -1.0]), len(layouts))
     for k in range(65):
-        z = z_grasp if k < 35 else 0.5
-        close = -1.0 if k < 22 else 1.0
-        # env 0 closes the jaw across the beam's width (yaw 0), env 1 never closes it
-        s = step(s, jnp.array([[0, 0, z, 0, close], [0, 0, z, 0, -1.0]]))
+        z = z_grasp if k < 35 else jnp.full_like(z_grasp, 0.5)
+        close = -jnp.ones_like(closes) if k < 22 else closes
+        zeros = jnp.zeros_like(z)
+        # the jaw closes along y (yaw 0): across the beam and the bottle, both laid along x
+        s = step(s, jnp.stack([zeros, zeros, z, zeros, close], axis=1))
     lift = np.asarray(s.metrics["lift"])
-    assert lift[0] > 0.1 and abs(lift[1]) < 0.005
-    assert np.asarray(s.metrics["lifted"]).tolist() == [1.0, 0.0]
+    assert np.all(lift[0::2] > 0.1), lift
+    assert np.all(np.abs(lift[1::2]) < 0.005), lift
+    assert np.asarray(s.metrics["lifted"]).tolist() == [1.0, 0.0] * len(layouts)
     assert bool(jnp.all(jnp.isfinite(s.obs)))
 
 

@@ -5,10 +5,13 @@ Each case resets ``num_envs`` environments on the cell's dropped scenes and time
 ``lax.scan`` of ``unroll`` vmapped ``env.step`` calls with uniform random actions (one env step
 is ``n_frames`` physics steps): the ceiling PPO's rollouts can reach, since brax's PPO spends
 the same steps plus its networks and updates. Warm-up (compile) excluded, median of repeats,
-``block_until_ready``.
+``block_until_ready``. ``physics`` times the cell under other solver settings
+(``clutter_env.CellPhysics``; the CLI's ``--physics KEY=VALUE``).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 
 def run(
@@ -17,8 +20,10 @@ def run(
     repeats: int = 3,
     n_scenes: int = 8,
     progress: bool = True,
+    physics=None,
 ) -> dict:
-    """Rows {"num_envs", "env_steps_per_s", "physics_steps_per_s", "seconds"}."""
+    """Rows {"num_envs", "env_steps_per_s", "physics_steps_per_s", "seconds", "finite"};
+    ``physics``: a ``clutter_env.CellPhysics`` (None: the cell's default)."""
     import jax
     import jax.numpy as jnp
     from tqdm.auto import tqdm
@@ -29,10 +34,11 @@ def run(
 
     if not num_envs or min(num_envs) < 1 or unroll < 1:
         raise ValueError(f"num_envs and unroll must be positive, got {num_envs}, {unroll}")
+    physics = clutter_env.CellPhysics() if physics is None else physics
     scenes = clutter_env.scene_table(list(range(n_scenes)))
-    env = clutter_env.ClutterGraspEnv(scenes)
+    env = clutter_env.ClutterGraspEnv(scenes, physics=physics)
     reset = jax.jit(jax.vmap(env.reset))
-    n_frames = round(float(env.dt) / float(env.mj_model.opt.timestep))
+    n_frames = physics.n_frames
 
     @jax.jit
     def rollout(state, key):
@@ -61,19 +67,13 @@ def run(
             "finite": bool(jnp.all(jnp.isfinite(out.obs))),
         })  # fmt: skip
     d = jax.devices()[0]
-    m = env.mj_model
     return {
         "benchmark": "rl-env",
         "device": f"{d.platform}: {d.device_kind}",
         "unroll": unroll,
         "n_frames": n_frames,
-        "physics": {
-            "timestep_s": float(m.opt.timestep),
-            "iterations": int(m.opt.iterations),
-            "ls_iterations": int(m.opt.ls_iterations),
-            "max_geom_pairs": clutter_env.MAX_GEOM_PAIRS,
-            "max_contact_points": clutter_env.MAX_CONTACTS,
-        },
+        "physics": dataclasses.asdict(physics),
+        "cylinder_spokes": clutter_env.CYLINDER_SPOKES,
         "rows": rows,
         "versions": versions(),
     }
@@ -82,8 +82,9 @@ def run(
 def format_table(r: dict) -> str:
     p = r["physics"]
     lines = [
-        f"device: {r['device']}; {r['n_frames']} physics steps of {p['timestep_s']} s per env "
-        f"step, {p['iterations']} solver iterations, {p['max_contact_points']} contact slots",
+        f"device: {r['device']}; {r['n_frames']} physics steps of {p['timestep']} s per env "
+        f"step, {p['iterations']} solver iterations, {p['max_contacts']} contact slots, "
+        f"{p['max_geom_pairs']} pairs per collision group",
         "| environments | env steps/s | physics steps/s | s per unroll of "
         f"{r['unroll']} | finite |",
         "|---:|---:|---:|---:|---|",

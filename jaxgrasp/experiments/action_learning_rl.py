@@ -3,7 +3,8 @@ PPO policy trained to grasp and lift the target out of the same cluttered trays,
 against environment steps next to action learning's.
 
 Simulated setting: ``jaxgrasp.sim.clutter_env`` (the action-learning cell on MJX: paper A's ten
-classes, cylinders as 16-sided prisms, the free-floating parallel jaw; no arm, camera or bin).
+classes, cylinders colliding as octagonal prisms of boxes, the free-floating parallel jaw; no
+arm, camera or bin).
 Training scenes are dropped from their own seeds (disjoint from the evaluation's); evaluation
 runs the deterministic policy once on each of the action-learning reproduction's first
 ``n_eval_scenes`` scenes (the same seeds, hence the same trays) and counts the target lifted
@@ -390,7 +391,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
 
 
 def media(cfg: Config, out: str | Path) -> list[str]:
-    """``scene.png``: the first evaluation scene in the MJX-ready cell (its convex prisms, no
+    """``scene.png``: the first evaluation scene in the MJX-ready cell (its cylinders drawn, no
     arm), the gripper at its start 12 cm above the target, from above the tray."""
     # isort: off
     from jaxgrasp.sim import clutter_env, media as media_lib  # first: jaxgrasp.sim picks MUJOCO_GL

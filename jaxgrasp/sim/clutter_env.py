@@ -7,14 +7,18 @@ scenes=scene_table(...))`` after ``import jaxgrasp.sim.clutter_env``.
 
 What differs from the CPU cell (``jaxgrasp.sim.clutter``), and why:
 
-- MJX (mujoco-mjx 3.17) has no cylinder-box collision: cylinders become 16-sided convex prisms
-  of the same radius and length (the attractor and the bottle).
+- MJX (mujoco-mjx 3.17) has no cylinder-box collision: cylinders (the attractor and the bottle)
+  collide as CYLINDER_SPOKES boxes through their axis, whose hull is the regular octagonal prism
+  of the cylinder's length and cross-section area; the cylinder keeps its mass and inertia and
+  collides with nothing. Boxes, not a convex mesh: MJX's box-box test costs ~1/10 of its
+  box-mesh one, which dominated the step with 16-sided mesh prisms (docs/rl-baseline.md).
 - The task ends at the lift: the arm (a kinematic camera carrier in the CPU cell), its base and
   the bin are left out, and so is the camera: the policy observes the state (privileged, as the
   grasp-trial environment does), not images. Floor and table stop colliding (the objects rest on
   the tray bottom; the four classes not in a scene fall freely far from the tray).
-- Timestep 4 ms with 5 physics steps per action (20 ms), pyramidal cones and 6 solver
-  iterations: MJX's cost grows with them; the CPU cell steps at 2 ms with elliptic cones.
+- ``CellPhysics``: timestep 4 ms with 5 physics steps per action (20 ms), pyramidal cones, 6
+  solver iterations, 24 candidate pairs per collision group and 128 contacts: MJX's cost grows
+  with each; the CPU cell steps at 2 ms with elliptic cones and no caps.
 - The finger pads are point contacts (condim 3): the CPU cell's pads have torsional friction
   (condim 4), which needs elliptic cones. It keeps a flat part from spinning out of the jaws in
   the carry; the RL task ends at the lift, before the carry.
@@ -55,21 +59,53 @@ N_NEIGHBOURS = 4  # paper A's kNN, k = 5: the target and 4 neighbours
 OBS_SIZE = 6 + 3 + 3 + 1 + 3 + N_CLASSES + 3 * N_NEIGHBOURS
 Z_RANGE = (0.015, 0.215)  # height of the pads' centre above the tray bottom [m]
 LIFT_SUCCESS_M = 0.05
-CYLINDER_SIDES = 16
+CYLINDER_SPOKES = 4  # boxes per cylinder: an octagonal prism's hull
+CYLINDER_MESH_SIDES = 16  # CellPhysics(cylinders="mesh"): a 16-sided convex mesh prism
+CYLINDER_COLLISIONS = ("spokes", "mesh")
 WALL_SEGMENTS = 4
-MAX_GEOM_PAIRS = 24
-MAX_CONTACTS = 128
 MAX_SPEED_M_S = 0.3  # of the gripper's x, y, z targets
 MAX_YAW_RATE = 3.0  # rad/s
+
+
+@dataclasses.dataclass(frozen=True)
+class CellPhysics:
+    """The MJX cell's solver settings; MJX's cost grows with each of them.
+
+    Attributes:
+      timestep: physics step [s].
+      n_frames: physics steps per action (an action lasts ``timestep * n_frames`` s).
+      iterations, ls_iterations: Newton solver and line-search iterations (at most).
+      max_geom_pairs: candidate pairs kept per collision group (the nearest by bounding
+        spheres; MJX computes every candidate pair of a group otherwise).
+      max_contacts: contacts kept (the deepest; per contact dimension, all condim 3 here).
+      cylinders: how cylinders collide: "spokes" (boxes, the default) or "mesh" (a convex mesh
+        prism of CYLINDER_MESH_SIDES sides, ~4x costlier a step on the CPU; for comparison).
+    """
+
+    timestep: float = 0.004
+    n_frames: int = 5
+    iterations: int = 6
+    ls_iterations: int = 8
+    max_geom_pairs: int = 48
+    max_contacts: int = 128
+    cylinders: str = "spokes"
+
+    def __post_init__(self):
+        if self.cylinders not in CYLINDER_COLLISIONS:
+            raise ValueError(f"cylinders must be one of {CYLINDER_COLLISIONS}, got "
+                             f"{self.cylinders!r}")  # fmt: skip
+        if not self.timestep > 0:
+            raise ValueError(f"timestep must be > 0 s, got {self.timestep}")
+        for name in ("n_frames", "iterations", "ls_iterations", "max_geom_pairs",
+                     "max_contacts"):  # fmt: skip
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
 
 def mjx_cell_model(
     cfg: clutter.CellConfig = clutter.CellConfig(),  # noqa: B008
     gripper: Gripper = Gripper(),  # noqa: B008
-    *,
-    timestep: float = 0.004,
-    iterations: int = 6,
-    ls_iterations: int = 8,
+    physics: CellPhysics = CellPhysics(),  # noqa: B008
 ) -> mujoco.MjModel:
     """The cell of ``jaxgrasp.sim.clutter`` (all ten classes, bodies obj0..obj9 in
     ``clutter.CLASS_NAMES`` order, the gripper) made MJX-ready, as the module docstring says."""
@@ -100,26 +136,55 @@ def mjx_cell_model(
                                         size=half, pos=p, material=g.material)  # fmt: skip
             spec.delete(g)
     for body in spec.bodies:
-        for g in body.geoms:
-            if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER:
-                r, h = float(g.size[0]), float(g.size[1])
-                a = 2 * np.pi * np.arange(CYLINDER_SIDES) / CYLINDER_SIDES
-                ring = np.c_[r * np.cos(a), r * np.sin(a)]
-                ones = np.ones((CYLINDER_SIDES, 1))
-                verts = np.concatenate([np.c_[ring, -h * ones], np.c_[ring, h * ones]])
-                spec.add_mesh(name=f"{g.name}_prism", uservert=verts.ravel().tolist())
-                g.type = mujoco.mjtGeom.mjGEOM_MESH
-                g.meshname = f"{g.name}_prism"
-    spec.option.timestep = timestep
-    spec.option.iterations = iterations
-    spec.option.ls_iterations = ls_iterations
+        for g in list(body.geoms):
+            if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER and physics.cylinders == "spokes":
+                _cylinder_as_spokes(body, g)
+            elif g.type == mujoco.mjtGeom.mjGEOM_CYLINDER:
+                _cylinder_as_mesh(spec, g)
+    spec.option.timestep = physics.timestep
+    spec.option.iterations = physics.iterations
+    spec.option.ls_iterations = physics.ls_iterations
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     # MJX computes every candidate pair of a geom-type group; keep the nearest
-    # MAX_GEOM_PAIRS per group (by bounding spheres) and the deepest MAX_CONTACTS contacts
-    # (per contact dimension: all condim 3 here)
-    spec.add_numeric(name="max_geom_pairs", data=[MAX_GEOM_PAIRS])
-    spec.add_numeric(name="max_contact_points", data=[MAX_CONTACTS])
+    # max_geom_pairs per group (by bounding spheres) and the deepest max_contacts contacts
+    spec.add_numeric(name="max_geom_pairs", data=[physics.max_geom_pairs])
+    spec.add_numeric(name="max_contact_points", data=[physics.max_contacts])
     return spec.compile()
+
+
+def _cylinder_as_spokes(body, g) -> None:
+    """Replace cylinder ``g``'s collisions with CYLINDER_SPOKES boxes through its axis, turned
+    by pi / CYLINDER_SPOKES each: their ends are the sides of a regular 2 x CYLINDER_SPOKES-gon
+    of the cylinder's cross-section area, so the union's convex hull is that prism. The
+    cylinder itself stays, with its mass and inertia, as a geom that collides with nothing."""
+    r, h = float(g.size[0]), float(g.size[1])
+    n = CYLINDER_SPOKES
+    t = np.tan(np.pi / (2 * n))
+    apothem = r * np.sqrt(np.pi / (2 * n * t))  # the 2n-gon of area pi r^2
+    for k in range(n):
+        # the spoke's frame: the cylinder's, turned about its axis (local z) by k pi / n
+        a = k * np.pi / n
+        q_spin = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
+        q = np.zeros(4)
+        mujoco.mju_mulQuat(q, np.asarray(g.quat, float), q_spin)
+        body.add_geom(name=f"{g.name}_spoke{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                      size=[apothem, apothem * t, h], pos=g.pos, quat=q, mass=0.0,
+                      friction=g.friction, condim=g.condim, contype=g.contype,
+                      conaffinity=g.conaffinity, group=3, rgba=g.rgba)  # fmt: skip
+    g.contype, g.conaffinity = 0, 0
+
+
+def _cylinder_as_mesh(spec, g) -> None:
+    """Turn cylinder ``g`` into a convex mesh prism of CYLINDER_MESH_SIDES sides, its corners on
+    the cylinder's circle (mass and inertia from the mesh)."""
+    r, h = float(g.size[0]), float(g.size[1])
+    a = 2 * np.pi * np.arange(CYLINDER_MESH_SIDES) / CYLINDER_MESH_SIDES
+    ring = np.c_[r * np.cos(a), r * np.sin(a)]
+    ones = np.ones((CYLINDER_MESH_SIDES, 1))
+    verts = np.concatenate([np.c_[ring, -h * ones], np.c_[ring, h * ones]])
+    spec.add_mesh(name=f"{g.name}_prism", uservert=verts.ravel().tolist())
+    g.type = mujoco.mjtGeom.mjGEOM_MESH
+    g.meshname = f"{g.name}_prism"
 
 
 def scene_table(
@@ -180,10 +245,17 @@ class ClutterGraspEnv(PipelineEnv):
     Args:
       scenes: ``scene_table`` output (episodes start from one of its scenes, uniformly).
       reach: half width [m] of the x, y box of gripper targets around the target's start.
-      n_frames: physics steps per action.
+      physics: the MJX solver settings (``CellPhysics``; its ``n_frames`` physics steps per
+        action).
     """
 
-    def __init__(self, scenes: dict, reach: float = 0.1, n_frames: int = 5, **kwargs):
+    def __init__(
+        self,
+        scenes: dict,
+        reach: float = 0.1,
+        physics: CellPhysics = CellPhysics(),  # noqa: B008
+        **kwargs,
+    ):
         if reach <= 0:
             raise ValueError(f"reach must be > 0 m, got {reach}")
         missing = {"obj_qpos", "active", "target"} - set(scenes)
@@ -191,7 +263,8 @@ class ClutterGraspEnv(PipelineEnv):
             raise ValueError(f"scenes lacks {sorted(missing)} (use scene_table)")
         self.cfg = clutter.CellConfig()
         self.gripper = Gripper()
-        self.mj_model = mjx_cell_model(self.cfg, self.gripper)
+        self.physics = physics
+        self.mj_model = mjx_cell_model(self.cfg, self.gripper, physics)
         m = self.mj_model
         self._obj_qadr = np.array(
             [m.jnt_qposadr[m.body_jntadr[m.body(f"obj{i}").id]] for i in range(N_CLASSES)]
@@ -221,7 +294,7 @@ class ClutterGraspEnv(PipelineEnv):
         self._f_max = 0.5 * self.gripper.max_opening + 0.02
         self._tray_z = 0.0005  # the tray bottom's height
         kwargs.setdefault("backend", "mjx")
-        super().__init__(sys=brax_mjcf.load_model(m), n_frames=n_frames, **kwargs)
+        super().__init__(sys=brax_mjcf.load_model(m), n_frames=physics.n_frames, **kwargs)
 
     @property
     def action_size(self) -> int:
