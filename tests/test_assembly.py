@@ -26,10 +26,17 @@ def test_homography_bad_input_is_named():
     with pytest.raises(ValueError, match="at least 4 point pairs"):
         homography(np.zeros((3, 2)), np.zeros((3, 2)))
     collinear = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [0.0, 1.0]])
-    with pytest.raises(ValueError, match="src_xy: three of the first four points are collinear"):
+    with pytest.raises(ValueError, match="src_xy: three of the four points are collinear"):
         homography(collinear, np.eye(4, 2))
     with pytest.raises(ValueError, match="dst_xy: three"):
         homography(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), collinear)
+    line = np.c_[np.arange(6.0), 2 * np.arange(6.0)]
+    with pytest.raises(ValueError, match="src_xy: all points are collinear"):
+        homography(line, np.eye(6, 2))
+    # more than four points: a grid whose first row is collinear is fine
+    g = np.stack(np.meshgrid(np.arange(3.0), np.arange(3.0)), -1).reshape(-1, 2)
+    np.testing.assert_allclose(homography(g, 2 * g + 1), [[2, 0, 1], [0, 2, 1], [0, 0, 1]],
+                               atol=1e-9)  # fmt: skip
     with pytest.raises(ValueError, match=r"\(3, 3\)"):
         apply_homography(np.eye(2), np.zeros((1, 2)))
 

@@ -80,8 +80,9 @@ class PinholeCamera:
 
 
 def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
-    """3x3 homography H (H[2, 2] = 1) with dst ~ H src, from >= 4 point pairs, no three of the
-    first four collinear (paper D: camera pixels -> robot table coordinates). Four pairs give
+    """3x3 homography H (H[2, 2] = 1) with dst ~ H src, from >= 4 point pairs: four with no three
+    collinear, or more not all on one line (paper D: camera pixels -> robot table coordinates;
+    a ValueError names the degenerate argument). Four pairs give
     the exact map (the 8 x 8 linear system solved in float64); more are fitted by least squares
     (OpenCV's ``findHomography``, no outlier rejection)."""
     src, dst = np.asarray(src_xy, np.float64), np.asarray(dst_xy, np.float64)
@@ -91,13 +92,16 @@ def homography(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
         raise ValueError(f"homography needs at least 4 point pairs, got {src.shape[0]}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
         raise ValueError("src_xy and dst_xy must be finite")
-    for name, pts in (("src_xy", src[:4]), ("dst_xy", dst[:4])):
-        scale = np.ptp(pts, axis=0).max()
-        for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)):
-            a, b = pts[j] - pts[i], pts[k] - pts[i]
-            if not abs(a[0] * b[1] - a[1] * b[0]) > 1e-9 * max(scale, 1e-300) ** 2:
-                raise ValueError(f"{name}: three of the first four points are collinear "
-                                 f"(points {i}, {j}, {k}): no homography")  # fmt: skip
+    for name, pts in (("src_xy", src), ("dst_xy", dst)):
+        scale = max(float(np.ptp(pts, axis=0).max()), 1e-300)
+        if len(pts) == 4:  # four points fix the map only if no three of them are collinear
+            for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)):
+                a, b = pts[j] - pts[i], pts[k] - pts[i]
+                if not abs(a[0] * b[1] - a[1] * b[0]) > 1e-9 * scale**2:
+                    raise ValueError(f"{name}: three of the four points are collinear "
+                                     f"(points {i}, {j}, {k}): no homography")  # fmt: skip
+        elif np.linalg.svd(pts - pts.mean(0), compute_uv=False)[-1] <= 1e-9 * scale:
+            raise ValueError(f"{name}: all points are collinear: no homography")
     if src.shape[0] == 4:
         # x' (h31 x + h32 y + 1) = h11 x + h12 y + h13, likewise for y': 8 equations, 8 unknowns
         A, b = np.zeros((8, 8)), np.zeros(8)
