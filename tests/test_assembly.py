@@ -241,3 +241,38 @@ def test_arm_joints_reach_a_requests_waypoints():
         ap.arm_joints(model, params, task, P[:, :2], yaw)
     with pytest.raises(ValueError, match="paper D"):
         ap.arm_joints(model, params, ik_mlp.make_task(chain), P, yaw)
+
+
+@pytest.mark.physics_pinned  # the outcome of the MuJoCo in constraints.txt
+def test_a_request_picks_the_part_asked_for_or_says_not_found():
+    """The pipeline on a constructed scene with the segmentation as its detector and exact
+    joints (a stand-in IK net whose prediction the refinement corrects): the requested tool is
+    chosen among the others and a distractor, grasped and handed over; a part not on the table
+    is "not found", nothing grasped; an unknown part name is refused."""
+    import jax
+
+    from jaxgrasp.experiments import assembly_pipeline as ap
+    from jaxgrasp.learning import ik_mlp
+    from jaxgrasp.sim import assembly_cell as ac
+
+    cell = ac.AssemblyCell()
+    try:
+        cell.place({"screwdriver": (0.38, 0.06, 0.4), "ratchet": (0.37, -0.16, -1.2),
+                    "bearing_cap": (0.32, 0.22, 0.0), "wrench": (0.4, -0.02, 1.4)})  # fmt: skip
+        H = cell.calibrate()
+        task = ik_mlp.make_task(cell.chain, fixed_joints={3: 0.0, 5: 0.0}, orientation_axis="z")
+        model = ik_mlp.IKMLP(n_out=4, depth=1, width=8)
+        params = model.init(jax.random.key(0), np.zeros((1, 6), np.float32))
+        net = ap.IKNet(model, params, task)
+        det = ap.TruthDetector(cell)
+        out = ap.serve_request(cell, det, H, "screwdriver", net, refine_steps=60)
+        assert out.found and out.chosen_objects == ("screwdriver", "screwdriver")
+        assert out.grasp_error_m < 0.01 and out.tcp_pos_err_m < 1e-4, out
+        assert out.handover.lifted and out.handover.handed_over, out.handover
+        assert len(out.descent) == 4 and out.descent[0].tcp_height_m > out.descent[-1].tcp_height_m
+        missing = ap.serve_request(cell, det, H, "sheave", net, refine_steps=60)
+        assert not missing.found and missing.handover is None and missing.grasp is None
+        with pytest.raises(ValueError, match="part must be one of"):
+            ap.serve_request(cell, det, H, "hammer", net)
+    finally:
+        cell.close()

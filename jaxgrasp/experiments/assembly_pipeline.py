@@ -83,3 +83,182 @@ def arm_joints(model: ik_mlp.IKMLP, params, task: ik_mlp.Task, positions_m, jaw_
     rot_err = jnp.arctan2(jnp.linalg.norm(jnp.cross(z, o), axis=-1), jnp.sum(z * o, axis=-1))
     return ArmJoints(np.asarray(q, np.float64), np.asarray(pos_err, np.float64),
                      np.asarray(rot_err, np.float64))  # fmt: skip
+
+
+class TruthDetector:
+    """A ``jg.perception.Detector`` that reads the cell's segmentation render instead of the
+    image: every visible label of paper D's parts at confidence 1 (distractors never). The
+    pipeline's upper bound, and its tests' stand-in for a trained SSD."""
+
+    def __init__(self, cell, min_visible_px: int = 40):
+        from jaxgrasp.sim import assembly_cell as ac
+
+        self.cell, self.min_visible_px = cell, int(min_visible_px)
+        m = cell.model
+        self._labels = {}  # geom id -> (object index, label)
+        for i, obj in enumerate(ac.OBJECTS):
+            for k, label in enumerate(obj.labels):
+                if obj.name in ac.PART_NAMES:
+                    self._labels[m.geom(f"obj{i}_p{k}").id] = (i, label)
+
+    def detect(self, rgb) -> list:
+        from jaxgrasp.perception.detect import Detection
+        from jaxgrasp.sim.detection_data import annotation
+
+        seg = self.cell.render(segmentation=True)
+        out, masks = [], {}
+        for g, key in self._labels.items():
+            hit = seg == g
+            if hit.any():
+                masks[key] = masks.get(key, False) | hit
+        for (_, label), mask in masks.items():
+            if int(mask.sum()) >= self.min_visible_px:
+                a = annotation(label, mask)
+                out.append(Detection(label, 1.0, mask, tuple(a["bbox"])))
+        return out
+
+
+def choose(detections: list, part: str) -> dict | None:
+    """The detections a grasp of ``part`` needs: for a tool {"handle", "shank"} (its most
+    confident handle and the shank box nearest it), otherwise {"part"} (the most confident
+    box of that class); None when the part is not seen."""
+    from jaxgrasp.sim.assembly_cell import PART_NAMES
+
+    if part not in PART_NAMES:
+        raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
+
+    def best(label):
+        found = [d for d in detections if d.label == label]
+        return max(found, key=lambda d: d.confidence) if found else None
+
+    if part in ("screwdriver", "ratchet"):
+        handle = best(f"{part}_handle")
+        shanks = [d for d in detections if d.label == f"{part}_shank"]
+        if handle is None or not shanks:
+            return None
+        hc = np.asarray(handle.bbox_centre)
+        shank = min(shanks, key=lambda d: float(np.hypot(*(np.asarray(d.bbox_centre) - hc))))
+        return {"handle": handle, "shank": shank}
+    d = best(part)
+    return None if d is None else {"part": d}
+
+
+def grasp_from_boxes(chosen: dict, part: str, H_img_table) -> GraspTarget:
+    """Paper D's grasp from the chosen boxes' centres mapped onto the table by the homography
+    ``H_img_table`` (fixed z: the part's grasp height ``assembly_cell.GRASP_Z_M``)."""
+    from jaxgrasp.grasp import assembly as A
+    from jaxgrasp.perception.camera import apply_homography
+    from jaxgrasp.sim.assembly_cell import BELT_RADIUS_M, GRASP_Z_M
+
+    def xy(det):
+        return apply_homography(H_img_table, np.asarray(det.bbox_centre, np.float64))
+
+    z = GRASP_Z_M[part]
+    if "handle" in chosen:
+        return A.tool_grasp(xy(chosen["handle"]), xy(chosen["shank"]), z)
+    if part == "belt":
+        return A.rim_grasp(xy(chosen["part"]), BELT_RADIUS_M, z)
+    return A.centre_grasp(xy(chosen["part"]), z)
+
+
+class IKNet(NamedTuple):
+    """A trained IK MLP: the flax module, its parameters, paper D's task."""
+
+    model: ik_mlp.IKMLP
+    params: object
+    task: ik_mlp.Task
+
+
+class DescentFrame(NamedTuple):
+    """Detection during the descent: the TCP's height above the table [m], whether the requested
+    part was found, and whether every box chosen lies on it (the ground truth of the render)."""
+
+    tcp_height_m: float
+    found: bool
+    right_part: bool
+
+
+class RequestOutcome(NamedTuple):
+    """One request, from the standby image to the handover.
+
+    Attributes:
+      part: the part asked for.
+      found: the detector found it (a tool: its handle and a shank).
+      chosen_objects: the objects under the chosen boxes (ground truth; a distractor's name
+        there is a distractor taken).
+      grasp: the grasp planned from the boxes (None: not found).
+      grasp_error_m: its distance on the table from the grasp the part's true pose gives.
+      tcp_pos_err_m, tcp_rot_err_rad: the executed joints' TCP error at the grasp waypoint.
+      handover: what the execution did (None: not executed).
+      descent: detection during the descent, frame by frame.
+    """
+
+    part: str
+    found: bool
+    chosen_objects: tuple
+    grasp: GraspTarget | None
+    grasp_error_m: float
+    tcp_pos_err_m: float
+    tcp_rot_err_rad: float
+    handover: object
+    descent: tuple
+
+
+def objects_under(cell, chosen: dict) -> tuple:
+    """The name of the object with most pixels in each chosen box (the segmentation render;
+    None: only table)."""
+    from jaxgrasp.sim.assembly_cell import OBJECTS
+
+    seg = cell.render(segmentation=True)
+    body_of = cell.model.geom_bodyid
+    names = {cell.model.body(f"obj{i}").id: o.name for i, o in enumerate(OBJECTS)}
+    out = []
+    for det in chosen.values():
+        x, y, w, h = det.bbox
+        ids = seg[y : y + h, x : x + w].ravel()
+        bodies = [names.get(int(body_of[g])) for g in ids[ids >= 0]]
+        bodies = [b for b in bodies if b is not None]
+        out.append(max(set(bodies), key=bodies.count) if bodies else None)
+    return tuple(out)
+
+
+def serve_request(cell, detector, H_img_table, part: str, net: IKNet, *, refine_steps: int = 0,
+                  descent_frames: int = 4) -> RequestOutcome:  # fmt: skip
+    """Paper D's request on the cell as laid out: detect at standby, choose the part's boxes,
+    map them onto the table, the joints of the four waypoints (the MLP, refined by
+    ``refine_steps`` where > 0), execute, detecting ``descent_frames`` times during the
+    descent. A part not found is reported and nothing is grasped; boxes that lie on another
+    object (a distractor taken) are reported with no execution (``handover`` None)."""
+    from jaxgrasp.sim.assembly_cell import PART_NAMES, true_grasp
+
+    if part not in PART_NAMES:
+        raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
+    chosen = choose(detector.detect(cell.render()), part)
+    if chosen is None:
+        return RequestOutcome(part, False, (), None, float("nan"), float("nan"), float("nan"),
+                              None, ())  # fmt: skip
+    under = objects_under(cell, chosen)
+    grasp = grasp_from_boxes(chosen, part, H_img_table)
+    err = float("nan")
+    if part in cell.placed:
+        err = float(np.hypot(*(grasp.position_m[:2] - true_grasp(cell, part).position_m[:2])))
+    P, yaw = waypoints(grasp, cell.cfg.handover)
+    joints = arm_joints(net.model, net.params, net.task, P, yaw, refine_steps)
+    stride = max(1, round(1.0 / cell.model.opt.timestep) // max(1, descent_frames))
+    frames: list[DescentFrame] = []
+    step = [0]
+
+    def look(_t):
+        step[0] += 1
+        if descent_frames and step[0] % stride == 0:
+            c = choose(detector.detect(cell.render()), part)
+            right = c is not None and all(n == part for n in objects_under(cell, c))
+            z = float(cell.tcp_pose(cell.q_arm)[2, 3])
+            frames.append(DescentFrame(z, c is not None, right))
+
+    if part in cell.placed and all(n == part for n in under):
+        handover = cell.grasp_and_hand_over(part, *joints.q, frames=look)
+    else:  # the boxes lie on something else: whatever the arm took, the part is not handed over
+        handover = None
+    return RequestOutcome(part, True, under, grasp, err, float(joints.pos_err_m[1]),
+                          float(joints.rot_err_rad[1]), handover, tuple(frames))  # fmt: skip
