@@ -20,9 +20,10 @@ TINY = [
 ]
 
 
-@pytest.mark.slow  # ~45 s on 2 cores: renders, a training and the scoring
-def test_paper_d_tiny_end_to_end(tmp_path):
-    cfg = config_lib.load(CONFIG_DIR / "detection_d.yaml", detection.Config, TINY)
+@pytest.mark.slow  # ~45 s on 2 cores each: renders, a training and the scoring
+@pytest.mark.parametrize("config", ["detection_d.yaml", "detection_assembly.yaml"])
+def test_paper_d_tiny_end_to_end(tmp_path, config):
+    cfg = config_lib.load(CONFIG_DIR / config, detection.Config, TINY)
     doc = detection.run(cfg, tmp_path, progress=False)
     assert len(doc["classes"]) == 7
     rows = {r["metric"]: r for r in doc["rows"]}

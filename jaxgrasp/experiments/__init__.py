@@ -117,6 +117,11 @@ REPRODUCTIONS = {
         "detection_eye_in_hand.yaml",
         "paper A, Table 5's scene: a grid detector for the eye-in-hand localisation targets",
     ),
+    "detection-assembly": (
+        "jaxgrasp.experiments.detection",
+        "detection_assembly.yaml",
+        "paper D's cell: SSD on the assembly cell's own renders (handles and shanks apart)",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

@@ -98,9 +98,14 @@ class Config:
                              f"{self.train.ground_relight}")  # fmt: skip
 
 
+def _register_scenes() -> None:
+    """Importing these modules adds their scenes to ``detection_data.SCENES``."""
+    from jaxgrasp.experiments import assembly_data, eye_in_hand_data  # noqa: F401
+
+
 def _render(cfg: Config, out: Path, progress: bool) -> dict[str, Path]:
     """The three datasets under out/data (kept: a rerun reuses complete ones)."""
-    from jaxgrasp.experiments import eye_in_hand_data  # noqa: F401 (adds the "eye-in-hand" scene)
+    _register_scenes()
     from jaxgrasp.perception import coco
     from jaxgrasp.sim import detection_data as dd
 
@@ -237,9 +242,10 @@ def _draw(rgb: np.ndarray, boxes_labels, colour=(255, 255, 255)) -> np.ndarray:
 
 def media(cfg: Config, out: str | Path) -> list[str]:
     """Three training renders and two shifted ones of the scene with their annotated boxes."""
-    from jaxgrasp.experiments import eye_in_hand_data  # noqa: F401 (adds the "eye-in-hand" scene)
     from jaxgrasp.sim import detection_data as dd
     from jaxgrasp.sim import media as media_lib
+
+    _register_scenes()
 
     renderer = dd.SCENES[cfg.data.scene]()
     rng = np.random.default_rng(cfg.data.seed + 100)
@@ -331,6 +337,10 @@ _TITLES = {
 _NAMES = {  # scenes whose reproduction is not their paper's detection table
     "eye-in-hand": ("detection-eye-in-hand", "Paper A, Table 5's scene: a grid detector for the "
                     "eye-in-hand localisation targets (simulated)"),
+    "assembly-d": ("detection-assembly", "Paper D's cell: SSD on the assembly cell's own camera "
+                   "(simulated)"),
+    "assembly-d-distractors": ("detection-assembly", "Paper D's cell: SSD on the assembly "
+                               "cell's own camera, distractors unlabelled (simulated)"),
 }  # fmt: skip
 
 
