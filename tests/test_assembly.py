@@ -276,3 +276,23 @@ def test_a_request_picks_the_part_asked_for_or_says_not_found():
             ap.serve_request(cell, det, H, "hammer", net)
     finally:
         cell.close()
+
+
+def test_random_layouts_keep_every_grasp_reachable():
+    """Random layouts (parts and distractors apart): after settling, every part's grasp point
+    lies where vertical grasps and the reaching pose above them are reachable."""
+    from jaxgrasp.sim import assembly_cell as ac
+
+    cell = ac.AssemblyCell()
+    rng = np.random.default_rng(0)
+    lo, hi = cell.cfg.grasp_r
+    n_parts = 0
+    for _ in range(12):
+        poses = cell.random_layout(rng, 4, 2)
+        cell.place(poses)
+        for name in poses:
+            if name in ac.PART_NAMES:
+                n_parts += 1
+                r = np.hypot(*ac.true_grasp(cell, name).position_m[:2])
+                assert lo - 0.005 <= r <= hi + 0.005, (name, r)
+    assert n_parts >= 40

@@ -109,6 +109,9 @@ class AssemblyConfig:
     Attributes:
       place_r: (lo, hi) distance of an object's centre from the robot's base axis.
       place_angle: half width [rad] of the sector (about +x) objects are placed in.
+      grasp_r: (lo, hi) distance from the base axis a part's grasp point must have in a random
+        layout: vertical grasps at table height and the reaching pose above them are inside the
+        e.DO's joint limits from 0.32 to 0.46 m.
       camera_pos: the camera's position; it looks down, turned by ``camera_tilt`` about the
         world x axis (a tilted view: the image is a homography of the table, not a scale).
       camera_size: (width, height) [px]; camera_dfov_deg: its diagonal field of view.
@@ -120,6 +123,7 @@ class AssemblyConfig:
 
     place_r: tuple = (0.25, 0.41)
     place_angle: float = 0.75
+    grasp_r: tuple = (0.33, 0.45)
     camera_pos: tuple = (0.33, -0.11, 0.95)
     camera_tilt: float = 0.12
     camera_size: tuple = (1280, 720)
@@ -199,33 +203,43 @@ def cell_mjcf(cfg: AssemblyConfig = AssemblyConfig(), gripper: Gripper = Gripper
     return xml.replace("</mujoco>", actuators + "</mujoco>")
 
 
-def part_centres_xy(cell: AssemblyCell, name: str) -> dict[str, np.ndarray]:
-    """The (x, y) [m] of each label's parts of object ``name`` where it lies (the mean of their
-    centres): what the detector's boxes' centres estimate."""
-    obj = OBJECTS[cell.names.index(name)]
-    pose = cell.object_pose(name)
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, pose[3:])
+def _label_centres(obj: LabelledObject, pos, R) -> dict[str, np.ndarray]:
+    """(x, y) [m] of each label's parts (the mean of their centres) of ``obj`` at position
+    ``pos`` (3,) and rotation ``R`` (3, 3)."""
     out: dict[str, list] = {}
     for part, label in zip(obj.parts, obj.labels, strict=True):
-        out.setdefault(label, []).append(pose[:3] + R.reshape(3, 3) @ np.asarray(part.pos))
+        out.setdefault(label, []).append(np.asarray(pos) + R @ np.asarray(part.pos))
     return {k: np.mean(v, axis=0)[:2] for k, v in out.items()}
 
 
-def true_grasp(cell: AssemblyCell, name: str):
-    """The grasp of ``grasp.assembly`` on the part where it really lies (no perception): a
-    tool's handle and shank centres, a round part's centre, the belt's rim (``BELT_RADIUS_M``)."""
+def part_centres_xy(cell: AssemblyCell, name: str) -> dict[str, np.ndarray]:
+    """The (x, y) [m] of each label's parts of object ``name`` where it lies (the mean of their
+    centres): what the detector's boxes' centres estimate."""
+    R, pos = cell.object_frame(name)
+    return _label_centres(OBJECTS[cell.names.index(name)], pos, R)
+
+
+def grasp_of(name: str, centres: dict):
+    """``grasp.assembly``'s grasp of part ``name`` from its labels' centres (table, [m]): a
+    tool's handle and shank, a round part's centre, the belt's rim (``BELT_RADIUS_M``)."""
     from jaxgrasp.grasp import assembly as A
 
     if name not in PART_NAMES:
         raise ValueError(f"name must be one of paper D's parts {list(PART_NAMES)}, got {name!r}")
-    c = part_centres_xy(cell, name)
     z = GRASP_Z_M[name]
-    if f"{name}_handle" in c:
-        return A.tool_grasp(c[f"{name}_handle"], c[f"{name}_shank"], z)
+    if f"{name}_handle" in centres:
+        return A.tool_grasp(centres[f"{name}_handle"], centres[f"{name}_shank"], z)
     if name == "belt":
-        return A.rim_grasp(c[name], BELT_RADIUS_M, z)
-    return A.centre_grasp(c[name], z)
+        return A.rim_grasp(centres[name], BELT_RADIUS_M, z)
+    return A.centre_grasp(centres[name], z)
+
+
+def true_grasp(cell: AssemblyCell, name: str):
+    """The grasp of part ``name`` where it really lies (no perception): ``grasp_of`` its
+    labels' centres."""
+    if name not in PART_NAMES:
+        raise ValueError(f"name must be one of paper D's parts {list(PART_NAMES)}, got {name!r}")
+    return grasp_of(name, part_centres_xy(cell, name))
 
 
 class Handover(NamedTuple):
@@ -297,21 +311,30 @@ class AssemblyCell:
         self.settle(0.2)
 
     def random_layout(self, rng: np.random.Generator, parts: int, distractors: int) -> dict:
-        """Non-overlapping random poses for ``parts`` of PAPER_D's objects and ``distractors``
-        of DISTRACTORS in the placement sector (rejection sampling; an object that finds no
-        room after 200 draws is left out)."""
+        """Non-overlapping random poses for ``parts`` of PARTS and ``distractors`` of
+        DISTRACTORS in the placement sector, each part's grasp point within ``grasp_r`` of the
+        base axis (rejection sampling; an object that finds no room after 200 draws is left
+        out)."""
         names = list(rng.choice(PART_NAMES, parts, replace=False))
         names += list(rng.choice([o.name for o in DISTRACTORS], distractors, replace=False))
         radius = {o.name: o.radius for o in OBJECTS}
         lo, hi = self.cfg.place_r
+        g_lo, g_hi = self.cfg.grasp_r
         poses, centres = {}, []
         for n in names:
             for _ in range(200):
                 r, a = rng.uniform(lo, hi), rng.uniform(-self.cfg.place_angle, self.cfg.place_angle)
                 xy = np.array([r * np.cos(a), r * np.sin(a)])
+                yaw = float(rng.uniform(-np.pi, np.pi))
+                if n in PART_NAMES:
+                    c, s_ = np.cos(yaw), np.sin(yaw)
+                    R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+                    g = grasp_of(n, _label_centres(OBJECTS[self.names.index(n)], [*xy, 0.0], R))
+                    if not g_lo <= np.hypot(*g.position_m[:2]) <= g_hi:
+                        continue
                 if all(np.hypot(*(xy - c)) > radius[n] + rc + 0.01 for c, rc in centres):
                     centres.append((xy, radius[n]))
-                    poses[n] = (float(xy[0]), float(xy[1]), float(rng.uniform(-np.pi, np.pi)))
+                    poses[n] = (float(xy[0]), float(xy[1]), yaw)
                     break
         return poses
 
@@ -404,18 +427,19 @@ class AssemblyCell:
                     pads[g_pad] = True
         return all(pads.values())
 
-    def _rotation(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+    def object_frame(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(R (3, 3), position (3,)) of object ``name``."""
         pose = self.object_pose(name)
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, pose[3:])
         return R.reshape(3, 3), pose[:3]
 
     def _to_object(self, name: str, p_world) -> np.ndarray:
-        R, c = self._rotation(name)
+        R, c = self.object_frame(name)
         return R.T @ (np.asarray(p_world) - c)
 
     def _from_object(self, name: str, p_local) -> np.ndarray:
-        R, c = self._rotation(name)
+        R, c = self.object_frame(name)
         return c + R @ p_local
 
     def settle(self, seconds: float) -> None:
