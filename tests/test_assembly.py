@@ -296,3 +296,22 @@ def test_random_layouts_keep_every_grasp_reachable():
                 r = np.hypot(*ac.true_grasp(cell, name).position_m[:2])
                 assert lo - 0.005 <= r <= hi + 0.005, (name, r)
     assert n_parts >= 40
+
+
+def test_cell_bad_input_is_named():
+    from jaxgrasp.sim import assembly_cell as ac
+
+    cell = ac.AssemblyCell()
+    with pytest.raises(ValueError, match="poses: unknown objects"):
+        cell.place({"hammer": (0.4, 0.0, 0.0)})
+    cell.place({"belt": (0.4, 0.0, 0.0)})
+    with pytest.raises(ValueError, match="q_arm"):
+        cell.step_to(np.zeros(5), 0.1)
+    with pytest.raises(ValueError, match="q_arm"):
+        cell.grasp_and_hand_over("belt", np.zeros(6), np.full(6, np.nan), np.zeros(6), np.zeros(6))
+    with pytest.raises(ValueError, match="not on the table"):
+        cell.grasp_and_hand_over("sheave", *np.zeros((4, 6)))
+    with pytest.raises(ValueError, match="parts must be"):
+        cell.random_layout(np.random.default_rng(0), 6, 0)
+    with pytest.raises(ValueError, match="z_m"):
+        A.centre_grasp((0.4, 0.0), np.nan)

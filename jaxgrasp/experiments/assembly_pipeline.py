@@ -122,7 +122,7 @@ def choose(detections: list, part: str) -> dict | None:
     """The detections a grasp of ``part`` needs: for a tool {"handle", "shank"} (its most
     confident handle and the shank box nearest it), otherwise {"part"} (the most confident
     box of that class); None when the part is not seen."""
-    from jaxgrasp.sim.assembly_cell import PART_NAMES
+    from jaxgrasp.sim.assembly_cell import OBJECTS, PART_NAMES
 
     if part not in PART_NAMES:
         raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
@@ -131,7 +131,7 @@ def choose(detections: list, part: str) -> dict | None:
         found = [d for d in detections if d.label == label]
         return max(found, key=lambda d: d.confidence) if found else None
 
-    if part in ("screwdriver", "ratchet"):
+    if f"{part}_handle" in OBJECTS[PART_NAMES.index(part)].labels:  # a tool
         handle = best(f"{part}_handle")
         shanks = [d for d in detections if d.label == f"{part}_shank"]
         if handle is None or not shanks:

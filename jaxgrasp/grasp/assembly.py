@@ -43,6 +43,12 @@ def half_turn(angle):
     return (np.asarray(angle, np.float64) + np.pi / 2) % np.pi - np.pi / 2
 
 
+def _z(z_m) -> float:
+    if not np.isfinite(z_m):
+        raise ValueError(f"z_m must be a finite height [m], got {z_m!r}")
+    return float(z_m)
+
+
 def _xy(name: str, p) -> np.ndarray:
     p = np.asarray(p, np.float64)
     if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -59,12 +65,12 @@ def tool_grasp(handle_xy, shank_xy, z_m: float) -> GraspTarget:
     if np.hypot(*d) < 1e-4:
         raise ValueError("handle_xy and shank_xy must be apart (> 0.1 mm): no tool axis")
     axis = np.arctan2(d[1], d[0])
-    return GraspTarget(np.array([*h, float(z_m)]), float(half_turn(axis + np.pi / 2)))
+    return GraspTarget(np.array([*h, _z(z_m)]), float(half_turn(axis + np.pi / 2)))
 
 
 def centre_grasp(centre_xy, z_m: float) -> GraspTarget:
     """A round part (paper D's bearing cap, sheave): at its box's centre, any jaw yaw."""
-    return GraspTarget(np.array([*_xy("centre_xy", centre_xy), float(z_m)]), float("nan"))
+    return GraspTarget(np.array([*_xy("centre_xy", centre_xy), _z(z_m)]), float("nan"))
 
 
 def rim_grasp(centre_xy, ring_radius_m: float, z_m: float, toward_xy=(0.0, 0.0)) -> GraspTarget:
@@ -79,7 +85,7 @@ def rim_grasp(centre_xy, ring_radius_m: float, z_m: float, toward_xy=(0.0, 0.0))
         raise ValueError("toward_xy must differ from the ring's centre")
     radial = np.arctan2(d[1], d[0])
     p = c + ring_radius_m * np.array([np.cos(radial), np.sin(radial)])
-    return GraspTarget(np.array([*p, float(z_m)]), float(half_turn(radial)))
+    return GraspTarget(np.array([*p, _z(z_m)]), float(half_turn(radial)))
 
 
 def jaw_yaw_of(T_base_tcp: Float[Array, "... 4 4"]) -> Float[Array, "..."]:

@@ -307,7 +307,8 @@ class AssemblyCell:
                 self.data.qpos[adr : adr + 7] = [-2.0 - 0.3 * i, 0.0, obj.half_height, 1, 0, 0, 0]
         self.placed = {n: tuple(map(float, poses[n])) for n in poses}
         self.finger = 0.0
-        self._set_arm(np.asarray(self.cfg.standby_q, np.float64), snap=True)
+        q = np.asarray(self.cfg.standby_q, np.float64)
+        self._set_arm(q, self._gripper_targets(q), snap=True)
         self.settle(0.2)
 
     def random_layout(self, rng: np.random.Generator, parts: int, distractors: int) -> dict:
@@ -315,6 +316,9 @@ class AssemblyCell:
         DISTRACTORS in the placement sector, each part's grasp point within ``grasp_r`` of the
         base axis (rejection sampling; an object that finds no room after 200 draws is left
         out)."""
+        if not (0 <= int(parts) <= len(PART_NAMES) and 0 <= int(distractors) <= len(DISTRACTORS)):
+            raise ValueError(f"parts must be 0..{len(PART_NAMES)} and distractors 0.."
+                             f"{len(DISTRACTORS)}, got {parts} and {distractors}")  # fmt: skip
         names = list(rng.choice(PART_NAMES, parts, replace=False))
         names += list(rng.choice([o.name for o in DISTRACTORS], distractors, replace=False))
         radius = {o.name: o.radius for o in OBJECTS}
@@ -349,19 +353,28 @@ class AssemblyCell:
         return np.asarray(jg.fk(self.chain, np.asarray(q_arm, np.float64)), np.float64)
 
     def _gripper_targets(self, q_arm) -> np.ndarray:
-        """(x, y, z, yaw) of the gripper body for the TCP at ``q_arm``: the pads' centre at the
-        TCP, the fingers' axis (the body's y) along the TCP's y axis, projected on the table."""
+        """(..., 4) (x, y, z, yaw) of the gripper body for the TCP at joints ``q_arm`` (..., 6):
+        the pads' centre at the TCP, the fingers' axis (the body's y) along the TCP's y axis,
+        projected on the table."""
         T = self.tcp_pose(q_arm)
-        y_tcp = T[:3, 1]
-        return np.array([*T[:3, 3], np.arctan2(-y_tcp[0], y_tcp[1])])
+        y_tcp = T[..., :3, 1]
+        yaw = np.arctan2(-y_tcp[..., 0], y_tcp[..., 1])
+        return np.concatenate([T[..., :3, 3], yaw[..., None]], axis=-1)
 
-    def _set_arm(self, q_arm, snap: bool = False) -> None:
-        self.q_arm = np.asarray(q_arm, np.float64)
-        g = self._gripper_targets(self.q_arm)
+    def _check_q(self, q_arm) -> np.ndarray:
+        q = np.asarray(q_arm, np.float64)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q_arm must be finite (6,) joint angles [rad], got {q!r}")
+        return q
+
+    def _set_arm(self, q_arm, g: np.ndarray, snap: bool = False) -> None:
+        """The arm at ``q_arm``, the gripper's targets at ``g`` (``_gripper_targets``)."""
+        self.q_arm = q_arm
+        g = g.copy()
         if snap:  # the gripper jumps there too (between requests, nothing held)
-            # the yaw unwrapped to the gripper's current angle: its hinge has no limit
             self.data.qpos[self._g_qadr] = g
             self.data.qvel[:] = 0.0
+        # the yaw unwrapped to the gripper's current angle: its hinge has no limit
         yaw_now = self.data.qpos[self._g_qadr[3]]
         g[3] = yaw_now + (g[3] - yaw_now + np.pi) % (2 * np.pi) - np.pi
         self.data.qpos[self._arm_qadr] = self.q_arm
@@ -377,19 +390,24 @@ class AssemblyCell:
         gripper following the TCP; ``finger`` ramps each finger's travel target [m] (0 =
         open; beyond the contact it squeezes) over the same time. ``frames(t)``, if given, is
         called after each physics step with the time since the start."""
-        q0, q1 = self.q_arm.copy(), np.asarray(q_arm, np.float64)
+        q0, q1 = self.q_arm.copy(), self._check_q(q_arm)
+        if not (np.isfinite(duration) and duration >= 0):
+            raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration}")
         f0 = self.finger
         f1 = f0 if finger is None else float(finger)
         n = max(1, round(duration / self.model.opt.timestep))
-        for k in range(1, n + 1):
-            s = 3 * (k / n) ** 2 - 2 * (k / n) ** 3
-            self.finger = f0 + s * (f1 - f0)
-            self._set_arm(q0 + s * (q1 - q0))
+        tau = np.arange(1, n + 1) / n
+        path_s = 3 * tau**2 - 2 * tau**3
+        Q = q0 + path_s[:, None] * (q1 - q0)  # (n, 6)
+        G = self._gripper_targets(Q)  # one batched FK for the whole move
+        for k in range(n):
+            self.finger = f0 + path_s[k] * (f1 - f0)
+            self._set_arm(Q[k], G[k])
             mujoco.mj_step(self.model, self.data)
             self.data.qpos[self._arm_qadr] = self.q_arm  # kinematic: undo gravity's pull
             self.data.qvel[self._arm_dadr] = 0.0
             if frames is not None:
-                frames(k * self.model.opt.timestep)
+                frames((k + 1) * self.model.opt.timestep)
 
     def grasp_and_hand_over(self, part: str, q_reach, q_grasp, q_lift, q_handover,
                             frames=None) -> Handover:  # fmt: skip
@@ -399,6 +417,8 @@ class AssemblyCell:
         pose (CARRY_S) and hold (0.5 s)."""
         if part not in self.placed:
             raise ValueError(f"part {part!r} is not on the table (placed: {sorted(self.placed)})")
+        for q in (q_reach, q_grasp, q_lift, q_handover):
+            self._check_q(q)  # before any motion
         self.step_to(q_reach, 1.5)
         self.step_to(q_grasp, 1.0, frames=frames)
         self.step_to(q_grasp, 0.6, finger=0.5 * self.gripper.max_opening + 0.02)
