@@ -243,6 +243,7 @@ def test_arm_joints_reach_a_requests_waypoints():
         ap.arm_joints(model, params, ik_mlp.make_task(chain), P, yaw)
 
 
+@pytest.mark.slow  # ~20 s: the refinement's compile and two executions
 @pytest.mark.physics_pinned  # the outcome of the MuJoCo in constraints.txt
 def test_a_request_picks_the_part_asked_for_or_says_not_found():
     """The pipeline on a constructed scene with the segmentation as its detector and exact
