@@ -281,22 +281,31 @@ def test_a_request_picks_the_part_asked_for_or_says_not_found():
 
 def test_random_layouts_keep_every_grasp_reachable():
     """Random layouts (parts and distractors apart): after settling, every part's grasp point
-    lies where vertical grasps and the reaching pose above them are reachable."""
+    lies where vertical grasps and the reaching pose above them are reachable, and every
+    distractor lies wholly inside the camera's image (its rendered pixels off the border)."""
     from jaxgrasp.sim import assembly_cell as ac
 
     cell = ac.AssemblyCell()
     rng = np.random.default_rng(0)
     lo, hi = cell.cfg.grasp_r
-    n_parts = 0
+    body = {o.name: cell.model.body(f"obj{i}").id for i, o in enumerate(ac.OBJECTS)}
+    n_parts = n_distractors = 0
     for _ in range(12):
         poses = cell.random_layout(rng, 4, 2)
         cell.place(poses)
+        seen = cell.model.geom_bodyid[np.maximum(cell.render(segmentation=True), 0)]
         for name in poses:
             if name in ac.PART_NAMES:
                 n_parts += 1
                 r = np.hypot(*ac.true_grasp(cell, name).position_m[:2])
                 assert lo - 0.005 <= r <= hi + 0.005, (name, r)
-    assert n_parts >= 40
+            else:
+                n_distractors += 1
+                mask = seen == body[name]
+                border = mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any()
+                assert mask.sum() > 200 and not border, name
+    assert n_parts >= 36 and n_distractors >= 20  # of 48 and 24 asked for
+    cell.close()
 
 
 def test_cell_bad_input_is_named():

@@ -122,6 +122,11 @@ REPRODUCTIONS = {
         "detection_assembly.yaml",
         "paper D's cell: SSD on the assembly cell's own renders (handles and shanks apart)",
     ),
+    "assembly-handover": (
+        "jaxgrasp.experiments.assembly_handover",
+        "assembly_handover.yaml",
+        "paper D, Secs. 3-4 + Fig. 12: camera image to a handed-over part, SSD + IK MLP",
+    ),
     "grasp-quality": (
         "jaxgrasp.experiments.grasp_quality",
         "grasp_quality.yaml",

@@ -188,7 +188,10 @@ class RequestOutcome(NamedTuple):
         there is a distractor taken).
       grasp: the grasp planned from the boxes (None: not found).
       grasp_error_m: its distance on the table from the grasp the part's true pose gives.
-      tcp_pos_err_m, tcp_rot_err_rad: the executed joints' TCP error at the grasp waypoint.
+      tcp_pos_err_m, tcp_rot_err_rad: the executed joints' TCP error at the grasp waypoint
+        (the IK's error: paper D's 15 mm / 1.5 deg).
+      tcp_true_err_m: the TCP at the grasp waypoint from the grasp the part's true pose gives
+        (perception and IK together; NaN where the part is not on the table).
       handover: what the execution did (None: not executed).
       descent: detection during the descent, frame by frame.
     """
@@ -200,6 +203,7 @@ class RequestOutcome(NamedTuple):
     grasp_error_m: float
     tcp_pos_err_m: float
     tcp_rot_err_rad: float
+    tcp_true_err_m: float
     handover: object
     descent: tuple
 
@@ -223,27 +227,31 @@ def objects_under(cell, chosen: dict) -> tuple:
 
 
 def serve_request(cell, detector, H_img_table, part: str, net: IKNet, *, refine_steps: int = 0,
-                  descent_frames: int = 4) -> RequestOutcome:  # fmt: skip
+                  descent_frames: int = 4, watch=None) -> RequestOutcome:  # fmt: skip
     """Paper D's request on the cell as laid out: detect at standby, choose the part's boxes,
     map them onto the table, the joints of the four waypoints (the MLP, refined by
     ``refine_steps`` where > 0), execute, detecting ``descent_frames`` times during the
     descent. A part not found is reported and nothing is grasped; boxes that lie on another
-    object (a distractor taken) are reported with no execution (``handover`` None)."""
+    object (a distractor taken) are reported with no execution (``handover`` None).
+    ``watch(phase, t)``: passed to ``AssemblyCell.grasp_and_hand_over`` (a recording)."""
     from jaxgrasp.sim.assembly_cell import PART_NAMES, true_grasp
 
     if part not in PART_NAMES:
         raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
     chosen = choose(detector.detect(cell.render()), part)
     if chosen is None:
-        return RequestOutcome(part, False, (), None, float("nan"), float("nan"), float("nan"),
-                              None, ())  # fmt: skip
+        nan = float("nan")
+        return RequestOutcome(part, False, (), None, nan, nan, nan, nan, None, ())
     under = objects_under(cell, chosen)
     grasp = grasp_from_boxes(chosen, part, H_img_table)
-    err = float("nan")
-    if part in cell.placed:
-        err = float(np.hypot(*(grasp.position_m[:2] - true_grasp(cell, part).position_m[:2])))
     P, yaw = waypoints(grasp, cell.cfg.handover)
     joints = arm_joints(net.model, net.params, net.task, P, yaw, refine_steps)
+    err = true_err = float("nan")
+    if part in cell.placed:
+        truth = true_grasp(cell, part).position_m
+        err = float(np.hypot(*(grasp.position_m[:2] - truth[:2])))
+        tcp = cell.tcp_pose(joints.q[1])[:3, 3]
+        true_err = float(np.linalg.norm(tcp - truth))
     stride = max(1, round(1.0 / cell.model.opt.timestep) // max(1, descent_frames))
     frames: list[DescentFrame] = []
     step = [0]
@@ -257,8 +265,9 @@ def serve_request(cell, detector, H_img_table, part: str, net: IKNet, *, refine_
             frames.append(DescentFrame(z, c is not None, right))
 
     if part in cell.placed and all(n == part for n in under):
-        handover = cell.grasp_and_hand_over(part, *joints.q, frames=look)
+        handover = cell.grasp_and_hand_over(part, *joints.q, frames=look, watch=watch)
     else:  # the boxes lie on something else: whatever the arm took, the part is not handed over
         handover = None
     return RequestOutcome(part, True, under, grasp, err, float(joints.pos_err_m[1]),
-                          float(joints.rot_err_rad[1]), handover, tuple(frames))  # fmt: skip
+                          float(joints.rot_err_rad[1]), true_err, handover,
+                          tuple(frames))  # fmt: skip

@@ -98,6 +98,7 @@ BELT_RADIUS_M = 0.055  # the belt's ring (table_scenes.PAPER_D), taken by its ri
 CARRY_S = 3.0  # lift pose -> handover pose [s]
 REACH_ABOVE_M = 0.1  # paper D: the "reaching" pose 100 mm above the grasp
 LIFTED_M = 0.05  # a part more than this above where it lay is lifted
+PHASES = ("reach", "descend", "close", "lift", "carry", "hold")  # of grasp_and_hand_over
 PART_MASS_KG = {"bearing_cap": 0.12, "sheave": 0.1, "belt": 0.02, "screwdriver": 0.06,
                 "ratchet": 0.12, "allen_key": 0.02, "wrench": 0.1, "pliers": 0.15}  # fmt: skip
 
@@ -189,7 +190,11 @@ def cell_mjcf(cfg: AssemblyConfig = AssemblyConfig(), gripper: Gripper = Gripper
     for i, obj in enumerate(OBJECTS):
         assets.append(f'<material name="obj{i}_mat" rgba=".7 .3 .2 1" specular="0.3"/>')
         bodies.append(_object_xml(i, obj, cfg.friction))
-    body, actuators = clutter.gripper_mjcf(gripper, f'friction="{gripper.friction!r} 0.01 0.001"')
+    # the pads' contacts as stiff as the step allows (time constant 2 steps): with MuJoCo's
+    # default 20 ms the squeeze sank the pads ~2 mm into the belt's light rim and it slid out
+    # of the jaw in the carry
+    pad = f'friction="{gripper.friction!r} 0.01 0.001" solref="{2 * cfg.timestep!r} 1"'
+    body, actuators = clutter.gripper_mjcf(gripper, pad)
     bodies.append(body)
     xml = arm.replace(
         "<worldbody>",
@@ -312,10 +317,11 @@ class AssemblyCell:
         self.settle(0.2)
 
     def random_layout(self, rng: np.random.Generator, parts: int, distractors: int) -> dict:
-        """Non-overlapping random poses for ``parts`` of PARTS and ``distractors`` of
-        DISTRACTORS in the placement sector, each part's grasp point within ``grasp_r`` of the
-        base axis (rejection sampling; an object that finds no room after 200 draws is left
-        out)."""
+        """Non-overlapping random poses for ``parts`` of PARTS in the placement sector, each
+        part's grasp point within ``grasp_r`` of the base axis, then ``distractors`` of
+        DISTRACTORS anywhere on the table where the camera sees all of them (the sector alone
+        has room for few of them beside the parts). Rejection sampling: an object that finds
+        no room after 200 draws is left out."""
         if not (0 <= int(parts) <= len(PART_NAMES) and 0 <= int(distractors) <= len(DISTRACTORS)):
             raise ValueError(f"parts must be 0..{len(PART_NAMES)} and distractors 0.."
                              f"{len(DISTRACTORS)}, got {parts} and {distractors}")  # fmt: skip
@@ -325,10 +331,20 @@ class AssemblyCell:
         lo, hi = self.cfg.place_r
         g_lo, g_hi = self.cfg.grasp_r
         poses, centres = {}, []
+        ring = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+        ring = np.c_[np.cos(ring), np.sin(ring), np.zeros_like(ring)]
+        size = np.asarray(self.cfg.camera_size, np.float64)
         for n in names:
             for _ in range(200):
-                r, a = rng.uniform(lo, hi), rng.uniform(-self.cfg.place_angle, self.cfg.place_angle)
-                xy = np.array([r * np.cos(a), r * np.sin(a)])
+                if n in PART_NAMES:
+                    r = rng.uniform(lo, hi)
+                    a = rng.uniform(-self.cfg.place_angle, self.cfg.place_angle)
+                    xy = np.array([r * np.cos(a), r * np.sin(a)])
+                else:  # its bounding circle inside the image
+                    xy = rng.uniform((0.0, -0.7), (0.7, 0.7))
+                    uv = self.project([*xy, 0.0] + radius[n] * ring)
+                    if not np.all((uv >= 0) & (uv < size)):
+                        continue
                 yaw = float(rng.uniform(-np.pi, np.pi))
                 if n in PART_NAMES:
                     c, s_ = np.cos(yaw), np.sin(yaw)
@@ -410,26 +426,34 @@ class AssemblyCell:
                 frames((k + 1) * self.model.opt.timestep)
 
     def grasp_and_hand_over(self, part: str, q_reach, q_grasp, q_lift, q_handover,
-                            frames=None) -> Handover:  # fmt: skip
+                            frames=None, watch=None) -> Handover:  # fmt: skip
         """Paper D's sequence from standby, each waypoint an arm configuration (6,): to the
         reaching pose 100 mm above (1.5 s), down to the grasp (1 s; ``frames(t)`` called at
         every physics step of the descent), close (0.6 s), lift (0.8 s), carry to the handover
-        pose (CARRY_S) and hold (0.5 s)."""
+        pose (CARRY_S) and hold (0.5 s). ``watch(phase, t)``, if given, is called at every
+        physics step of every phase (``PHASES``; t since the phase's start), e.g. to record."""
         if part not in self.placed:
             raise ValueError(f"part {part!r} is not on the table (placed: {sorted(self.placed)})")
         for q in (q_reach, q_grasp, q_lift, q_handover):
             self._check_q(q)  # before any motion
-        self.step_to(q_reach, 1.5)
-        self.step_to(q_grasp, 1.0, frames=frames)
-        self.step_to(q_grasp, 0.6, finger=0.5 * self.gripper.max_opening + 0.02)
+
+        def each_step(phase, also=None):
+            if watch is None:
+                return also
+            return lambda t: (also is not None and also(t), watch(phase, t))
+
+        self.step_to(q_reach, 1.5, frames=each_step("reach"))
+        self.step_to(q_grasp, 1.0, frames=each_step("descend", frames))
+        self.step_to(q_grasp, 0.6, finger=0.5 * self.gripper.max_opening + 0.02,
+                     frames=each_step("close"))  # fmt: skip
         # the part's material point at the TCP when the jaw has closed: what the lift raises
         # (the part's centre need not rise with it: a ring taken by its rim hangs from it)
         p_grasp = self.tcp_pose(self.q_arm)[:3, 3]
         p_local = self._to_object(part, p_grasp)
-        self.step_to(q_lift, 0.8)
+        self.step_to(q_lift, 0.8, frames=each_step("lift"))
         lift = float(self._from_object(part, p_local)[2] - p_grasp[2])
-        self.step_to(q_handover, CARRY_S)
-        self.settle(0.5)
+        self.step_to(q_handover, CARRY_S, frames=each_step("carry"))
+        self.step_to(self.q_arm, 0.5, frames=each_step("hold"))
         dist = float(np.linalg.norm(self._from_object(part, p_local)
                                     - self.tcp_pose(self.q_arm)[:3, 3]))  # fmt: skip
         held = self.pads_touch(part)
@@ -482,6 +506,7 @@ class AssemblyCell:
         """(4, 4) pose of the camera in the world, OpenCV axes (x right, y down, z forward)."""
         cam = self.model.camera("cell_camera")
         mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)  # cameras are placed here, not by kinematics
         R = self.data.cam_xmat[cam.id].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, self.data.cam_xpos[cam.id]
