@@ -82,7 +82,7 @@ def test_a_tiny_run_end_to_end_and_its_resume(tmp_path):
     cfg = config_lib.load(CONFIG, ah.Config, [
         "requests=2", "descent_frames=2",
         "detector.overrides=[data.train_images=8, data.test_images=4, data.shifted_images=4, "
-        "train.epochs=1, timing_images=1]",
+        "train.batch_size=8, train.epochs=1, timing_images=1]",
         "ik.overrides=['task.cube_lo=[-0.1,-0.55,0.0]', 'task.cube_hi=[0.6,0.55,0.5]', "
         "train.epochs=20, train.checkpoint_every=10]",
     ])  # fmt: skip
@@ -106,4 +106,4 @@ def test_a_tiny_run_end_to_end_and_its_resume(tmp_path):
     before = (tmp_path / "requests.jsonl").stat().st_mtime_ns
     again = ah.run(cfg, tmp_path, progress=False)
     assert (tmp_path / "requests.jsonl").stat().st_mtime_ns == before
-    assert again["summary"] == result["summary"]
+    assert json.dumps(again["summary"]) == json.dumps(result["summary"])  # NaN-safe
