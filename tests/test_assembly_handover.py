@@ -26,6 +26,7 @@ def test_config_and_bad_input_are_named():
     for override, match in (("parts=[0, 2]", "parts"), ("distractors=[2, 4]", "distractors"),
                             ("requests=0", "requests"), ("experiment=detection", "experiment"),
                             ("detector.score_threshold=1.5", "score_threshold"),
+                            ("detector.kind=yolo", "detector.kind"),
                             ("height_bins_m=[0.1, 0.05]", "height_bins_m")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             config_lib.load(CONFIG, ah.Config, [override])

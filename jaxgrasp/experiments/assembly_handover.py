@@ -42,8 +42,11 @@ VARIANTS = ("mlp", "refined")  # paper D's MLP alone; its prediction refined by 
 @dataclasses.dataclass(frozen=True)
 class DetectorConfig:
     """The detection reproduction that trains the SSD (its config file: a name in the
-    package's configs or a path) and the pipeline's confidence threshold."""
+    package's configs or a path) and the pipeline's confidence threshold. ``kind: truth``
+    reads the segmentation render instead (``assembly_pipeline.TruthDetector``, the upper
+    bound of perception; no SSD is trained)."""
 
+    kind: str = "ssd"  # ssd | truth
     config: str = "detection_assembly.yaml"
     overrides: list[str] = dataclasses.field(default_factory=list)
     score_threshold: float = 0.5
@@ -95,6 +98,8 @@ class Config:
             if not least <= lo <= hi <= most:
                 raise ValueError(f"{name} must be (lo, hi) with {least} <= lo <= hi <= {most}, "
                                  f"got {[lo, hi]}")  # fmt: skip
+        if self.detector.kind not in ("ssd", "truth"):
+            raise ValueError(f"detector.kind must be 'ssd' or 'truth', got {self.detector.kind!r}")
         if not 0 < self.detector.score_threshold < 1:
             raise ValueError("detector.score_threshold must be in (0, 1)")
         if len(self.height_bins_m) < 2 or np.any(np.diff(self.height_bins_m) <= 0):
@@ -214,17 +219,23 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    detector, detection = train_detector(cfg, out, progress)
-    t_detector = time.perf_counter() - t0
-    net, ik_test = train_ik(cfg, out, progress)
-    t_ik = time.perf_counter() - t0 - t_detector
-    log = out / "requests.jsonl"  # one line per request: the resume point
-    key = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "quick"}
-    done = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
-    records = {d["request"]: d for d in done if d.get("config") == common.plain(key)}
     cell = AssemblyCell()
-    t1 = time.perf_counter()
     try:
+        if cfg.detector.kind == "ssd":
+            detector, detection = train_detector(cfg, out, progress)
+            detection_map50 = {k: m["test"]["map50"] for k, m in detection["models"].items()}
+            seen_by = f"the SSD ({detection['config']['data']['train_images']} renders)"
+        else:
+            detector, detection_map50 = ap.TruthDetector(cell), None
+            seen_by = "the segmentation render (no detector: perception's upper bound)"
+        t_detector = time.perf_counter() - t0
+        net, ik_test = train_ik(cfg, out, progress)
+        t_ik = time.perf_counter() - t0 - t_detector
+        log = out / "requests.jsonl"  # one line per request: the resume point
+        key = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "quick"}
+        done = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+        records = {d["request"]: d for d in done if d.get("config") == common.plain(key)}
+        t1 = time.perf_counter()
         H = cell.calibrate()
         calibration = cell.table_error(H)
         for i in tqdm(range(cfg.requests), desc="assembly-handover requests",
@@ -259,14 +270,13 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         f"{cfg.distractors[0]}-{cfg.distractors[1]} unseen distractors, {cfg.parts[0]}-"
         f"{cfg.parts[1]} parts per layout, a fixed 1280 x 720 camera, the homography from four "
         f"table marks); {len(recs)} requests, each served with the MLP alone and refined "
-        f"{cfg.refine_steps} steps; the SSD ({detection['config']['data']['train_images']} "
-        f"renders) and the IK MLP trained from scratch in the run"
+        f"{cfg.refine_steps} steps; parts seen by {seen_by}; the IK MLP trained from scratch "
+        "in the run"
     )
     result = common.results_document(
         "assembly-handover", cfg, rows, setting=setting,
         extra={"summary": summary, "calibration": calibration, "ik_test": ik_test,
-               "detection": {k: detection["models"][k]["test"]["map50"]
-                             for k in detection["models"]},
+               "detection": detection_map50,
                "times": times, "figures": figures},
     )  # fmt: skip
     title = "Paper D end to end: from the camera image to a handed-over part (simulated)"
