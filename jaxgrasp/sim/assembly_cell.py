@@ -7,7 +7,8 @@ handover location beside it.
 What is simulated, and how:
 
 - The parts are free bodies of MuJoCo primitives with masses and friction (``PART_MASS_KG``),
-  resting on the table top (z = 0 in the robot's base frame).
+  resting on the table top (z = 0 in the robot's base frame); the catalogue and the parts'
+  grasps are ``jaxgrasp.sim.assembly_parts`` (re-exported here).
 - The gripper is the parallel jaw of the other cells (``clutter.gripper_mjcf``): free-floating,
   position-controlled along world x, y, z and yaw. It follows the e.DO's TCP: its targets are
   ``jg.fk`` of the arm's commanded joints (the pads' centre at the TCP, the jaw closing along
@@ -31,76 +32,26 @@ import numpy as np
 import jaxgrasp as jg
 from jaxgrasp.perception.camera import PinholeCamera
 from jaxgrasp.sim import clutter
-from jaxgrasp.sim.clutter_objects import Part
+from jaxgrasp.sim.assembly_parts import (  # noqa: F401 (the cell's catalogue, re-exported)
+    BELT_RADIUS_M,
+    DISTRACTORS,
+    GRASP_Z_M,
+    OBJECTS,
+    PART_MASS_KG,
+    PART_NAMES,
+    PARTS,
+    grasp_of,
+    label_centres,
+)
 from jaxgrasp.sim.grasp_trials import Gripper
 from jaxgrasp.sim.mjcf import format_numbers as nums
 from jaxgrasp.sim.mjcf import to_mjcf
-from jaxgrasp.sim.table_scenes import PAPER_D, LabelledObject
+from jaxgrasp.sim.table_scenes import LabelledObject
 
-_H = np.pi / 2
-
-# Paper D's evaluation adds tools the detector was never trained on; labelled "distractor" so a
-# dataset can leave them out of its annotations.
-DISTRACTORS = (
-    LabelledObject(
-        "allen_key",
-        (
-            Part("box", (0.045, 0.0035, 0.0035), (-0.01, 0, 0)),
-            Part("box", (0.0035, 0.014, 0.0035), (0.0315, 0.0105, 0)),
-        ),  # fmt: skip
-        ("distractor",) * 2,
-        0.0035,
-        0.058,
-    ),
-    LabelledObject(
-        "wrench",
-        (
-            Part("box", (0.065, 0.009, 0.004), (-0.015, 0, 0)),
-            Part("cylinder", (0.017, 0.004), (0.065, 0, 0)),
-            Part("cylinder", (0.012, 0.004), (-0.085, 0, 0)),
-        ),  # fmt: skip
-        ("distractor",) * 3,
-        0.004,
-        0.1,
-    ),
-    LabelledObject(
-        "pliers",
-        (
-            Part("box", (0.05, 0.006, 0.005), (-0.035, 0.012, 0), yaw=-0.12),
-            Part("box", (0.05, 0.006, 0.005), (-0.035, -0.012, 0), yaw=0.12),
-            Part("box", (0.03, 0.01, 0.006), (0.045, 0, 0)),
-        ),  # fmt: skip
-        ("distractor",) * 3,
-        0.006,
-        0.09,
-    ),
-)
-
-
-def _cell_part(obj: LabelledObject) -> LabelledObject:
-    """PAPER_D's object as the cell holds it: the sheave's hub stands 25 mm above its web (a
-    real sheave's hub; the detection renders' hub stands 5 mm above it, too little for the
-    pads to hold); the others as they are."""
-    if obj.name != "sheave":
-        return obj
-    hub = Part("cylinder", (0.012, 0.02), (0.0, 0.0, 0.01))  # from the table to 40 mm
-    return dataclasses.replace(obj, parts=(*obj.parts[:-1], hub))
-
-
-PARTS = tuple(_cell_part(o) for o in PAPER_D)
-OBJECTS = PARTS + DISTRACTORS
-PART_NAMES = tuple(o.name for o in PARTS)
-# height of the TCP (the pads' centre) at the grasp [m]: the pads (40 mm tall) clear the table
-# and close on the handle, the cap's upper step, the sheave's hub, the belt's rim
-GRASP_Z_M = {"bearing_cap": 0.037, "sheave": 0.037, "belt": 0.021, "screwdriver": 0.022,
-             "ratchet": 0.022}  # fmt: skip
-BELT_RADIUS_M = 0.055  # the belt's ring (table_scenes.PAPER_D), taken by its rim
 CARRY_S = 3.0  # lift pose -> handover pose [s]
 REACH_ABOVE_M = 0.1  # paper D: the "reaching" pose 100 mm above the grasp
 LIFTED_M = 0.05  # a part more than this above where it lay is lifted
 PHASES = ("reach", "descend", "close", "lift", "carry", "hold")  # of grasp_and_hand_over
-PART_MASS_KG = {"bearing_cap": 0.12, "sheave": 0.1, "belt": 0.02, "screwdriver": 0.06,
-                "ratchet": 0.12, "allen_key": 0.02, "wrench": 0.1, "pliers": 0.15}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,35 +159,11 @@ def cell_mjcf(cfg: AssemblyConfig = AssemblyConfig(), gripper: Gripper = Gripper
     return xml.replace("</mujoco>", actuators + "</mujoco>")
 
 
-def _label_centres(obj: LabelledObject, pos, R) -> dict[str, np.ndarray]:
-    """(x, y) [m] of each label's parts (the mean of their centres) of ``obj`` at position
-    ``pos`` (3,) and rotation ``R`` (3, 3)."""
-    out: dict[str, list] = {}
-    for part, label in zip(obj.parts, obj.labels, strict=True):
-        out.setdefault(label, []).append(np.asarray(pos) + R @ np.asarray(part.pos))
-    return {k: np.mean(v, axis=0)[:2] for k, v in out.items()}
-
-
 def part_centres_xy(cell: AssemblyCell, name: str) -> dict[str, np.ndarray]:
     """The (x, y) [m] of each label's parts of object ``name`` where it lies (the mean of their
     centres): what the detector's boxes' centres estimate."""
     R, pos = cell.object_frame(name)
-    return _label_centres(OBJECTS[cell.names.index(name)], pos, R)
-
-
-def grasp_of(name: str, centres: dict):
-    """``grasp.assembly``'s grasp of part ``name`` from its labels' centres (table, [m]): a
-    tool's handle and shank, a round part's centre, the belt's rim (``BELT_RADIUS_M``)."""
-    from jaxgrasp.grasp import assembly as A
-
-    if name not in PART_NAMES:
-        raise ValueError(f"name must be one of paper D's parts {list(PART_NAMES)}, got {name!r}")
-    z = GRASP_Z_M[name]
-    if f"{name}_handle" in centres:
-        return A.tool_grasp(centres[f"{name}_handle"], centres[f"{name}_shank"], z)
-    if name == "belt":
-        return A.rim_grasp(centres[name], BELT_RADIUS_M, z)
-    return A.centre_grasp(centres[name], z)
+    return label_centres(OBJECTS[cell.names.index(name)], pos, R)
 
 
 def true_grasp(cell: AssemblyCell, name: str):
@@ -349,7 +276,7 @@ class AssemblyCell:
                 if n in PART_NAMES:
                     c, s_ = np.cos(yaw), np.sin(yaw)
                     R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-                    g = grasp_of(n, _label_centres(OBJECTS[self.names.index(n)], [*xy, 0.0], R))
+                    g = grasp_of(n, label_centres(OBJECTS[self.names.index(n)], [*xy, 0.0], R))
                     if not g_lo <= np.hypot(*g.position_m[:2]) <= g_hi:
                         continue
                 if all(np.hypot(*(xy - c)) > radius[n] + rc + 0.01 for c, rc in centres):
