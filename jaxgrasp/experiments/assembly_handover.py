@@ -263,6 +263,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     finally:
         cell.close()
     rows, summary = report.rows(cfg, recs)
+    scene = common.scene_media(media, cfg, out)
     times = {"detector_s": t_detector, "ik_s": t_ik, "requests_s": t_requests,
              "wall_s": time.perf_counter() - t0}  # fmt: skip
     setting = (
@@ -277,7 +278,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         "assembly-handover", cfg, rows, setting=setting,
         extra={"summary": summary, "calibration": calibration, "ik_test": ik_test,
                "detection": detection_map50,
-               "times": times, "figures": figures},
+               "times": times, "figures": figures, "media": scene},
     )  # fmt: skip
     title = "Paper D end to end: from the camera image to a handed-over part (simulated)"
     common.write_results(out, result, title=title, sections=report.tables(summary))
