@@ -18,7 +18,8 @@ kept in the run folder and resumed:
 3. requests.jsonl: per request a random layout (3-5 parts, 1-3 distractors), a random part among
    those laid out, served once with the MLP alone and once refined, from the same layout.
 
-Metrics: the right part detected and no distractor taken (the ground truth under the chosen
+The descent is detected (``descent_frames`` times) in the refined execution. Metrics: the right
+part detected and no distractor taken (the ground truth under the chosen
 boxes), grasp (lifted > 5 cm) and handover success (still held at the handover pose), the TCP's
 error at the grasp against the planned grasp (the IK's: paper D's 15 mm / 1.5 deg) and against
 the part's true grasp (perception and IK), and detection accuracy against the TCP's height in
@@ -246,9 +247,14 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
             rec = {"request": i, "part": part, "poses": poses}
             for variant in VARIANTS:
                 cell.place(poses)  # the same layout for both
-                steps = cfg.refine_steps if variant == "refined" else 0
-                outcome = ap.serve_request(cell, detector, H, part, net, refine_steps=steps,
-                                           descent_frames=cfg.descent_frames)  # fmt: skip
+                refined = variant == "refined"
+                # the descent is detected in the refined execution only: each frame costs two
+                # renders, and the MLP's few mm do not change what the camera sees
+                outcome = ap.serve_request(
+                    cell, detector, H, part, net,
+                    refine_steps=cfg.refine_steps if refined else 0,
+                    descent_frames=cfg.descent_frames if refined else 0,
+                )  # fmt: skip
                 rec[variant] = record(outcome)
             rec["config"] = key
             records[i] = common.plain(rec)

@@ -25,7 +25,8 @@ def _values(recs: list, variant: str, key: str) -> np.ndarray:
 
 
 def descent_accuracy(recs: list, bins_m) -> list[dict]:
-    """Detection during the descent (both variants' frames) per TCP-height bin [m]: the
+    """Detection during the descent (the frames of both variants' records; the reproduction
+    detects in the refined execution's descent only) per TCP-height bin [m]: the
     fraction of frames in which the requested part was found, and with every chosen box on it."""
     frames = np.array([f for r in recs for v in ("mlp", "refined") for f in r[v]["descent"]],
                       np.float64).reshape(-1, 3)  # fmt: skip
