@@ -18,12 +18,12 @@ kept in the run folder and resumed:
 3. requests.jsonl: per request a random layout (3-5 parts, 1-3 distractors), a random part among
    those laid out, served once with the MLP alone and once refined, from the same layout.
 
-The descent is detected (``descent_frames`` times) in the refined execution. Metrics: the right
-part detected and no distractor taken (the ground truth under the chosen
+Metrics: the right part detected and no distractor taken (the ground truth under the chosen
 boxes), grasp (lifted > 5 cm) and handover success (still held at the handover pose), the TCP's
 error at the grasp against the planned grasp (the IK's: paper D's 15 mm / 1.5 deg) and against
 the part's true grasp (perception and IK), and detection accuracy against the TCP's height in
-the descent (paper D's Fig. 12). Units: metres and radians in the records, mm / deg in the rows.
+the descent (paper D's Fig. 12; ``descent_frames`` detections in each refined execution's
+descent). Units: metres and radians in the records, mm / deg in the rows.
 """
 
 from __future__ import annotations
