@@ -269,6 +269,12 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
     finally:
         cell.close()
     rows, summary = report.rows(cfg, recs)
+    rows += [common.row("IK MLP: test position error, mean", "mm", None, ik_test["pos_mm"]),
+             common.row("IK MLP: test orientation error, mean", "deg", None, ik_test["rot_deg"]),
+             common.row("homography: table error over the marks' hull, mean", "mm", None,
+                        1e3 * calibration["mean_m"])]  # fmt: skip
+    for opt, map50 in (detection_map50 or {}).items():
+        rows.append(common.row(f"SSD ({opt}): mAP@0.5 on the test renders", "", None, map50))
     scene = common.scene_media(media, cfg, out)
     times = {"detector_s": t_detector, "ik_s": t_ik, "requests_s": t_requests,
              "wall_s": time.perf_counter() - t0}  # fmt: skip
