@@ -34,7 +34,9 @@ def test_config_and_bad_input_are_named():
         ah.ik_config(config_lib.load(CONFIG, ah.Config, ["ik.model=nope"]))
     with pytest.raises(ValueError, match="assembly scene"):
         ah.detector_config(config_lib.load(CONFIG, ah.Config,
-                                           ["detector.config=detection_d.yaml"]))  # fmt: skip
+                                           ["detector.overrides=[data.scene=tray]"]))  # fmt: skip
+    with pytest.raises(ValueError, match="choice"):
+        config_lib.load(CONFIG, ah.Config, ["choice.separation_tolerance=1.5"])
 
 
 def _outcome(found, right, lifted, handed, tcp_mm, frames=()):

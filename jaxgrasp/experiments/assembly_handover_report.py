@@ -198,6 +198,8 @@ def _boxes(rgb: np.ndarray, detections) -> np.ndarray:
 
     im = np.ascontiguousarray(rgb).copy()
     for d in detections:
+        if d.confidence < 0.2:  # what the pipeline's choice can take, not every candidate
+            continue
         x, y, w, h = (int(v) for v in d.bbox)
         cv2.rectangle(im, (x, y), (x + w, y + h), (255, 255, 0), 3)
         cv2.putText(im, f"{d.label} {d.confidence:.2f}", (x, max(18, y - 6)),
@@ -205,7 +207,7 @@ def _boxes(rgb: np.ndarray, detections) -> np.ndarray:
     return im
 
 
-def video(cfg, out: Path, cell, detector, H, net, recs: list) -> list[str]:
+def video(cfg, out: Path, cell, detector, H, net, recs: list, choice) -> list[str]:
     """The first request the refined variant handed over, again: the cell camera's view every
     1 / video_fps s (handover.gif) and the detector's boxes at standby and in the descent
     (descent.png, paper D's Fig. 11)."""
@@ -226,7 +228,7 @@ def video(cfg, out: Path, cell, detector, H, net, recs: list) -> list[str]:
     seen = _Recording(detector)
     cell.place({k: tuple(v) for k, v in shown["poses"].items()})
     ap.serve_request(cell, seen, H, shown["part"], net, refine_steps=cfg.refine_steps,
-                     descent_frames=cfg.descent_frames, watch=watch)  # fmt: skip
+                     descent_frames=cfg.descent_frames, choice=choice, watch=watch)  # fmt: skip
     pick = np.unique(np.linspace(0, len(seen.seen) - 1, 4).astype(int))
     views = [_boxes(*seen.seen[k]) for k in pick]
     return [

@@ -118,29 +118,64 @@ class TruthDetector:
         return out
 
 
-def choose(detections: list, part: str) -> dict | None:
-    """The detections a grasp of ``part`` needs: for a tool {"handle", "shank"} (its most
-    confident handle and the shank box nearest it), otherwise {"part"} (the most confident
-    box of that class); None when the part is not seen."""
+class Choice(NamedTuple):
+    """How ``choose`` takes a part's boxes.
+
+    Attributes:
+      min_confidence: a round part's box must reach this confidence.
+      min_pair_confidence: a tool's handle and shank boxes must reach this geometric mean.
+      separation_tolerance: where a homography is given, a tool's handle and shank box centres
+        must lie this fraction of the tool's handle-to-shank distance (the catalogue's) from
+        it on the table.
+    """
+
+    min_confidence: float = 0.5
+    min_pair_confidence: float = 0.5
+    separation_tolerance: float = 0.4
+
+
+def _handle_to_shank_m() -> dict[str, float]:
+    from jaxgrasp.sim.assembly_parts import PARTS, label_centres
+
+    out = {}
+    for obj in PARTS:
+        c = label_centres(obj, np.zeros(3), np.eye(3))
+        if f"{obj.name}_handle" in c:
+            out[obj.name] = float(np.hypot(*(c[f"{obj.name}_handle"] - c[f"{obj.name}_shank"])))
+    return out
+
+
+def choose(detections: list, part: str, H_img_table=None, choice: Choice = Choice()) -> dict | None:  # noqa: B008
+    """The detections a grasp of ``part`` needs: for a tool {"handle", "shank"}, otherwise
+    {"part"} (the most confident box of that class, at least ``choice.min_confidence``); None
+    when the part is not seen. A tool's pair is the handle and shank boxes of the highest
+    geometric-mean confidence (at least ``choice.min_pair_confidence``) whose centres, mapped
+    onto the table by ``H_img_table`` where given, lie the tool's handle-to-shank distance
+    apart (within ``choice.separation_tolerance`` of it): a handle box on one object and a
+    shank box on another are not a tool."""
+    from jaxgrasp.perception.camera import apply_homography
     from jaxgrasp.sim.assembly_cell import OBJECTS, PART_NAMES
 
     if part not in PART_NAMES:
         raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
-
-    def best(label):
-        found = [d for d in detections if d.label == label]
-        return max(found, key=lambda d: d.confidence) if found else None
-
-    if f"{part}_handle" in OBJECTS[PART_NAMES.index(part)].labels:  # a tool
-        handle = best(f"{part}_handle")
-        shanks = [d for d in detections if d.label == f"{part}_shank"]
-        if handle is None or not shanks:
-            return None
-        hc = np.asarray(handle.bbox_centre)
-        shank = min(shanks, key=lambda d: float(np.hypot(*(np.asarray(d.bbox_centre) - hc))))
-        return {"handle": handle, "shank": shank}
-    d = best(part)
-    return None if d is None else {"part": d}
+    if f"{part}_handle" not in OBJECTS[PART_NAMES.index(part)].labels:  # a round part
+        found = [d for d in detections if d.label == part and d.confidence >= choice.min_confidence]
+        return {"part": max(found, key=lambda d: d.confidence)} if found else None
+    handles = [d for d in detections if d.label == f"{part}_handle"]
+    shanks = [d for d in detections if d.label == f"{part}_shank"]
+    sep = _handle_to_shank_m()[part]
+    best, best_score = None, choice.min_pair_confidence
+    for h in handles:
+        for s in shanks:
+            score = float(np.sqrt(h.confidence * s.confidence))
+            if score < best_score:
+                continue
+            if H_img_table is not None:
+                xy = apply_homography(H_img_table, np.array([h.bbox_centre, s.bbox_centre], float))
+                if abs(np.hypot(*(xy[0] - xy[1])) - sep) > choice.separation_tolerance * sep:
+                    continue
+            best, best_score = {"handle": h, "shank": s}, score
+    return best
 
 
 def grasp_from_boxes(chosen: dict, part: str, H_img_table) -> GraspTarget:
@@ -227,18 +262,19 @@ def objects_under(cell, chosen: dict) -> tuple:
 
 
 def serve_request(cell, detector, H_img_table, part: str, net: IKNet, *, refine_steps: int = 0,
-                  descent_frames: int = 4, watch=None) -> RequestOutcome:  # fmt: skip
-    """Paper D's request on the cell as laid out: detect at standby, choose the part's boxes,
-    map them onto the table, the joints of the four waypoints (the MLP, refined by
-    ``refine_steps`` where > 0), execute, detecting ``descent_frames`` times during the
-    descent. A part not found is reported and nothing is grasped; boxes that lie on another
-    object (a distractor taken) are reported with no execution (``handover`` None).
-    ``watch(phase, t)``: passed to ``AssemblyCell.grasp_and_hand_over`` (a recording)."""
+                  descent_frames: int = 4, choice: Choice = Choice(),  # noqa: B008
+                  watch=None) -> RequestOutcome:  # fmt: skip
+    """Paper D's request on the cell as laid out: detect at standby, choose the part's boxes
+    (``choose`` with ``choice``), map them onto the table, the joints of the four waypoints
+    (the MLP, refined by ``refine_steps`` where > 0), execute, detecting ``descent_frames``
+    times during the descent. A part not found is reported and nothing is grasped; boxes that
+    lie on another object (a distractor taken) are reported with no execution (``handover``
+    None). ``watch(phase, t)``: passed to ``AssemblyCell.grasp_and_hand_over`` (a recording)."""
     from jaxgrasp.sim.assembly_cell import PART_NAMES, true_grasp
 
     if part not in PART_NAMES:
         raise ValueError(f"part must be one of paper D's {list(PART_NAMES)}, got {part!r}")
-    chosen = choose(detector.detect(cell.render()), part)
+    chosen = choose(detector.detect(cell.render()), part, H_img_table, choice)
     if chosen is None:
         nan = float("nan")
         return RequestOutcome(part, False, (), None, nan, nan, nan, nan, None, ())
@@ -259,7 +295,7 @@ def serve_request(cell, detector, H_img_table, part: str, net: IKNet, *, refine_
     def look(_t):
         step[0] += 1
         if descent_frames and step[0] % stride == 0:
-            c = choose(detector.detect(cell.render()), part)
+            c = choose(detector.detect(cell.render()), part, H_img_table, choice)
             right = c is not None and all(n == part for n in objects_under(cell, c))
             z = float(cell.tcp_pose(cell.q_arm)[2, 3])
             frames.append(DescentFrame(z, c is not None, right))
