@@ -30,4 +30,4 @@ height_bins_m: [0.02, 0.05, 0.08, 0.11, 0.14]
 video_fps: 10.0
 seeds: [0]
 # --quick: a real but small run for the 2-core CPU (about 3 minutes)
-quick: ["requests=6", "descent_frames=4", "detector.overrides=[data.scene=assembly-d-distractors, model.image_side=384, data.train_images=128, data.test_images=16, data.shifted_images=16, train.epochs=8, timing_images=5]", "ik.overrides=['task.cube_lo=[-0.1,-0.55,0.0]', 'task.cube_hi=[0.6,0.55,0.5]', train.epochs=100, train.checkpoint_every=50]"]
+quick: ["requests=6", "descent_frames=4", "detector.overrides=[data.scene=assembly-d-distractors, model.image_side=384, data.train_images=96, data.test_images=16, data.shifted_images=16, train.epochs=8, timing_images=5]", "ik.overrides=['task.cube_lo=[-0.1,-0.55,0.0]', 'task.cube_hi=[0.6,0.55,0.5]', train.epochs=100, train.checkpoint_every=50]"]
