@@ -11,9 +11,11 @@ detector:
   config: detection_assembly.yaml
   overrides: ["data.scene=assembly-d-distractors", "model.image_side=384"]
   score_threshold: 0.1
-# a round part's box at >= 0.5; a tool's handle and shank boxes at a geometric mean >= 0.2 whose
-# centres lie on the table the tool's handle-to-shank distance apart (+-30%)
-choice: {min_confidence: 0.5, min_pair_confidence: 0.2, separation_tolerance: 0.3}
+# a round part's box at >= 0.5; a tool's handle and shank boxes at a geometric mean >= 0.15 whose
+# centres lie on the table the tool's handle-to-shank distance apart (+-30%); chosen on 100
+# validation layouts of seed 1 (the requests' layouts are seed 0's) as the most found with no
+# distractor taken
+choice: {min_confidence: 0.5, min_pair_confidence: 0.15, separation_tolerance: 0.3}
 ik:
   config: ik_mlp_paper.yaml
   model: residual_sine
