@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxgrasp.experiments import common
+from jaxgrasp.experiments.assembly_pipeline import Choice
 
 VARIANTS = ("mlp", "refined")  # paper D's MLP alone; its prediction refined by ik_mlp.refine
 
@@ -52,16 +53,6 @@ class DetectorConfig:
     config: str = "detection_assembly.yaml"
     overrides: list[str] = dataclasses.field(default_factory=list)
     score_threshold: float = 0.1
-
-
-@dataclasses.dataclass(frozen=True)
-class ChoiceConfig:
-    """``assembly_pipeline.Choice``: a round part's box confidence, a tool's handle-and-shank
-    geometric mean, and the tolerance on the handle-to-shank distance on the table."""
-
-    min_confidence: float = 0.5
-    min_pair_confidence: float = 0.2
-    separation_tolerance: float = 0.3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +74,7 @@ class IKConfig:
 class Config:
     experiment: str
     detector: DetectorConfig = dataclasses.field(default_factory=DetectorConfig)
-    choice: ChoiceConfig = dataclasses.field(default_factory=ChoiceConfig)
+    choice: Choice = dataclasses.field(default_factory=Choice)  # assembly_pipeline.Choice
     ik: IKConfig = dataclasses.field(default_factory=IKConfig)
     requests: int = 300
     parts: list[int] = dataclasses.field(default_factory=lambda: [3, 5])  # per layout (lo, hi)
@@ -115,11 +106,6 @@ class Config:
             raise ValueError(f"detector.kind must be 'ssd' or 'truth', got {self.detector.kind!r}")
         if not 0 < self.detector.score_threshold < 1:
             raise ValueError("detector.score_threshold must be in (0, 1)")
-        c = self.choice
-        if not (0 < c.min_confidence <= 1 and 0 < c.min_pair_confidence <= 1
-                and 0 < c.separation_tolerance < 1):  # fmt: skip
-            raise ValueError("choice: min_confidence and min_pair_confidence must be in (0, 1], "
-                             "separation_tolerance in (0, 1)")  # fmt: skip
         if len(self.height_bins_m) < 2 or np.any(np.diff(self.height_bins_m) <= 0):
             raise ValueError("height_bins_m must be >= 2 increasing heights [m]")
 
@@ -254,7 +240,7 @@ def run(cfg: Config, out_dir: str | Path, *, progress: bool = True) -> dict:
         done = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
         records = {d["request"]: d for d in done if d.get("config") == common.plain(key)}
         t1 = time.perf_counter()
-        choice = ap.Choice(**dataclasses.asdict(cfg.choice))
+        choice = cfg.choice
         H = cell.calibrate()
         calibration = cell.table_error(H)
         for i in tqdm(range(cfg.requests), desc="assembly-handover requests",

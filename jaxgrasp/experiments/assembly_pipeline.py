@@ -11,6 +11,8 @@ points away from the plane of joints 2, 3 and 5 (paper D's handover). Units: met
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -118,8 +120,10 @@ class TruthDetector:
         return out
 
 
-class Choice(NamedTuple):
-    """How ``choose`` takes a part's boxes.
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """How ``choose`` takes a part's boxes (the defaults: configs/assembly_handover.yaml's,
+    chosen on validation layouts).
 
     Attributes:
       min_confidence: a round part's box must reach this confidence.
@@ -130,11 +134,19 @@ class Choice(NamedTuple):
     """
 
     min_confidence: float = 0.5
-    min_pair_confidence: float = 0.5
-    separation_tolerance: float = 0.4
+    min_pair_confidence: float = 0.15
+    separation_tolerance: float = 0.3
+
+    def __post_init__(self):
+        if not (0 < self.min_confidence <= 1 and 0 < self.min_pair_confidence <= 1
+                and 0 < self.separation_tolerance < 1):  # fmt: skip
+            raise ValueError("choice: min_confidence and min_pair_confidence must be in (0, 1], "
+                             "separation_tolerance in (0, 1)")  # fmt: skip
 
 
+@functools.cache
 def _handle_to_shank_m() -> dict[str, float]:
+    """Each tool's distance [m] from its handle's to its shank's centre (the catalogue's)."""
     from jaxgrasp.sim.assembly_parts import PARTS, label_centres
 
     out = {}
